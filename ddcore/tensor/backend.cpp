@@ -1,0 +1,51 @@
+#include "backend.h"
+
+#include "cpu/cpu_backend.h"
+#include "error.h"
+
+namespace dd {
+
+std::unique_ptr<Backend> make_backend(const std::string& name, int threads) {
+    if (name == "cpu") return std::make_unique<cpu::CpuBackend>(threads);
+    fail("unknown backend '%s' (available: cpu)", name.c_str());
+}
+
+const char* op_name(Op op) {
+    switch (op) {
+    case Op::Leaf: return "leaf";
+    case Op::View: return "view";
+    case Op::Cont: return "cont";
+    case Op::Linear: return "linear";
+    case Op::Conv2d: return "conv2d";
+    case Op::ConvT2d: return "conv_transpose2d";
+    case Op::Attention: return "attention";
+    case Op::LayerNorm: return "layer_norm";
+    case Op::Rope2d: return "rope2d";
+    case Op::Unary: return "unary";
+    case Op::Binary: return "binary";
+    case Op::Affine: return "affine";
+    case Op::SwiGlu: return "swiglu";
+    case Op::Concat: return "concat";
+    case Op::Resize: return "resize";
+    }
+    return "?";
+}
+
+double node_flops(const Tensor* t) {
+    switch (t->op) {
+    case Op::Linear: return 2.0 * double(t->nrows()) * double(t->ne[0]) * double(t->src[0]->ne[0]);
+    case Op::Conv2d: {
+        const Tensor* w = t->src[1];
+        return 2.0 * double(t->nelements()) * double(w->ne[0] * w->ne[1] * w->ne[2]);
+    }
+    case Op::ConvT2d: return 2.0 * double(t->nelements()) * double(t->src[1]->ne[0]);
+    case Op::Attention: {
+        const Tensor* k = t->src[1];
+        const double lk = double(k->ne[2]) * (t->table ? t->ip[0] : 1);
+        return 4.0 * double(t->ne[0]) * double(t->ne[1]) * double(t->ne[2]) * double(t->ne[3]) * lk;
+    }
+    default: return 0;
+    }
+}
+
+} // namespace dd

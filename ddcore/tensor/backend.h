@@ -1,0 +1,49 @@
+// The interface every compute backend implements. Model code builds a Graph and hands it to
+// a Backend; it never knows which one runs it.
+#pragma once
+#include <cstddef>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "graph.h"
+
+namespace dd {
+
+// Time and work spent per op kind during the last compute.
+struct OpStats {
+    Op op;
+    int count = 0;
+    double seconds = 0;
+    double flops = 0;
+};
+
+struct ComputeOptions {
+    // Called after each node; returning false cancels the run (compute then throws dd::Error
+    // "cancelled"). done counts finished nodes out of total.
+    std::function<bool(int done, int total)> progress;
+    bool profile = false;  // collect OpStats (adds a clock read per node)
+};
+
+class Backend {
+public:
+    virtual ~Backend() = default;
+    virtual std::string name() const = 0;
+    // Plans activation memory, runs every node the outputs need. Leaves must have data.
+    virtual void compute(Graph& g, const ComputeOptions& opt = {}) = 0;
+    // Copies a computed (or leaf) tensor into dst as contiguous elements of its type.
+    virtual void read(const Tensor* t, void* dst) const = 0;
+    // Activation arena of the last compute, in bytes, and what it would be without reuse.
+    virtual size_t peak_bytes() const = 0;
+    virtual size_t naive_bytes() const = 0;
+    virtual const std::vector<OpStats>& stats() const = 0;
+};
+
+// "cpu" (always available); unknown names throw dd::Error listing the choices.
+std::unique_ptr<Backend> make_backend(const std::string& name, int threads = 0);
+const char* op_name(Op op);
+// Multiply-add work of one node, 2 FLOP per multiply-add (elementwise ops count 0).
+double node_flops(const Tensor* t);
+
+} // namespace dd

@@ -1,0 +1,80 @@
+#include "cpu_backend.h"
+
+#include <chrono>
+#include <cstring>
+
+#include "../error.h"
+#include "kernels.h"
+#include "node_ops.h"
+
+namespace dd::cpu {
+
+CpuBackend::CpuBackend(int threads) : threads_(threads) { set_threads(threads); }
+
+void CpuBackend::compute(Graph& g, const ComputeOptions& opt) {
+    set_threads(threads_);
+    plan_ = plan_memory(g);
+    arena_.resize(plan_.arena_bytes);  // grows only; reused across calls
+    for (Tensor* t : plan_.order) {
+        if (t->op == Op::View) continue;
+        t->data = arena_.data() + plan_.offset[t->id];
+    }
+    for (Tensor* t : plan_.order)
+        if (t->op == Op::View) t->data = static_cast<unsigned char*>(t->view_src->data) + t->view_offset;
+
+    stats_.clear();
+    std::vector<int> slot(int(Op::Resize) + 1, -1);
+    const int total = int(plan_.order.size());
+    for (int i = 0; i < total; ++i) {
+        Tensor* t = plan_.order[i];
+        for (Tensor* s : t->src)
+            if (s && !s->data) fail("tensor '%s' (input of '%s') has no data", s->name.c_str(), t->name.c_str());
+        auto t0 = opt.profile ? std::chrono::steady_clock::now() : std::chrono::steady_clock::time_point{};
+        if (t->op != Op::View) run_node(t);
+        if (opt.profile) {
+            double sec = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+            int& k = slot[int(t->op)];
+            if (k < 0) {
+                k = int(stats_.size());
+                stats_.push_back(OpStats{t->op});
+            }
+            stats_[k].count++;
+            stats_[k].seconds += sec;
+            stats_[k].flops += node_flops(t);
+        }
+        if (opt.progress && !opt.progress(i + 1, total)) fail("cancelled");
+    }
+}
+
+void CpuBackend::read(const Tensor* t, void* dst) const {
+    if (!t->data) fail("tensor '%s' has not been computed", t->name.c_str());
+    if (t->is_contiguous()) {
+        std::memcpy(dst, t->data, t->nbytes());
+        return;
+    }
+    if (t->type != DType::F32) fail("read: strided tensor '%s' must be f32", t->name.c_str());
+    copy_strided_f32(t, static_cast<float*>(dst));
+}
+
+void run_node(Tensor* t) {
+    switch (t->op) {
+    case Op::Leaf:
+    case Op::View: return;
+    case Op::Cont: return run_cont(t);
+    case Op::Concat: return run_concat(t);
+    case Op::Linear: return run_linear(t);
+    case Op::Conv2d: return run_conv2d(t);
+    case Op::ConvT2d: return run_conv_transpose2d(t);
+    case Op::Attention: return run_attention(t);
+    case Op::LayerNorm: return run_layer_norm(t);
+    case Op::Rope2d: return run_rope2d(t);
+    case Op::Unary: return run_unary(t);
+    case Op::Binary: return run_binary(t);
+    case Op::Affine: return run_affine(t);
+    case Op::SwiGlu: return run_swiglu(t);
+    case Op::Resize: return run_resize(t);
+    }
+    fail("internal error: unknown op %d", int(t->op));
+}
+
+} // namespace dd::cpu

@@ -1,0 +1,31 @@
+// CPU backend: one host arena planned by liveness; nodes run in schedule order, each kernel
+// parallel inside with OpenMP.
+#pragma once
+#include <vector>
+
+#include "../backend.h"
+#include "../planner.h"
+
+namespace dd::cpu {
+
+class CpuBackend : public Backend {
+public:
+    explicit CpuBackend(int threads);
+    std::string name() const override { return "cpu"; }
+    void compute(Graph& g, const ComputeOptions& opt) override;
+    void read(const Tensor* t, void* dst) const override;
+    size_t peak_bytes() const override { return plan_.arena_bytes; }
+    size_t naive_bytes() const override { return plan_.naive_bytes; }
+    const std::vector<OpStats>& stats() const override { return stats_; }
+
+private:
+    int threads_;
+    MemoryPlan plan_;
+    std::vector<unsigned char> arena_;
+    std::vector<OpStats> stats_;
+};
+
+// Runs one non-leaf node whose sources and own storage are in place.
+void run_node(Tensor* t);
+
+} // namespace dd::cpu

@@ -1,0 +1,69 @@
+// Run-time choice of the SIMD path and the OpenMP thread count.
+#include <omp.h>
+
+#include <cstdlib>
+#include <cstring>
+
+#include "../error.h"
+#include "kernels.h"
+
+namespace dd::cpu {
+
+static bool cpu_has(Isa isa) {
+    switch (isa) {
+    case Isa::Scalar: return true;
+#if defined(DD_ARCH_X86)
+    case Isa::Avx2: return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma") &&
+                           __builtin_cpu_supports("f16c");
+    case Isa::Avx512: return __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
+                             __builtin_cpu_supports("avx512vl") && __builtin_cpu_supports("avx512dq");
+#endif
+#if defined(DD_ARCH_ARM64)
+    case Isa::Neon: return true;  // mandatory on AArch64
+#endif
+    default: return false;
+    }
+}
+
+bool isa_supported(Isa isa) { return cpu_has(isa); }
+
+const char* isa_name(Isa isa) {
+    switch (isa) {
+    case Isa::Scalar: return "scalar";
+    case Isa::Avx2: return "avx2";
+    case Isa::Avx512: return "avx512";
+    case Isa::Neon: return "neon";
+    }
+    return "?";
+}
+
+Isa best_isa() {
+    Isa best = Isa::Scalar;
+    for (Isa i : {Isa::Avx2, Isa::Avx512, Isa::Neon})
+        if (cpu_has(i)) best = i;
+    // DD_ISA caps the choice, e.g. to compare paths or to work around a broken CPU.
+    if (const char* env = std::getenv("DD_ISA")) {
+        for (Isa i : {Isa::Scalar, Isa::Avx2, Isa::Avx512, Isa::Neon})
+            if (std::strcmp(env, isa_name(i)) == 0 && cpu_has(i) && int(i) <= int(best)) return i;
+    }
+    return best;
+}
+
+static Isa g_isa = best_isa();
+static int g_threads = 0;
+
+Isa active_isa() { return g_isa; }
+
+void set_isa(Isa isa) {
+    if (!cpu_has(isa)) fail("SIMD path '%s' is not available on this CPU or build", isa_name(isa));
+    g_isa = isa;
+}
+
+void set_threads(int n) {
+    g_threads = n > 0 ? n : omp_get_num_procs();
+    omp_set_num_threads(g_threads);
+}
+
+int threads() { return g_threads > 0 ? g_threads : omp_get_max_threads(); }
+
+} // namespace dd::cpu

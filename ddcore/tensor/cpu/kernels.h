@@ -1,0 +1,75 @@
+// Raw CPU compute kernels: plain pointers and sizes, no graph types. The CPU backend calls them
+// for graph nodes; tests call them directly against double-precision references.
+// Each kernel picks its SIMD path from active_isa() at call time and parallelises with OpenMP
+// over the thread count set by set_threads().
+#pragma once
+#include <cstdint>
+
+#include "../dtype.h"
+
+namespace dd::cpu {
+
+// ---- instruction-set dispatch -------------------------------------------------------------
+enum class Isa { Scalar = 0, Avx2 = 1, Avx512 = 2, Neon = 3 };
+bool isa_supported(Isa isa);      // compiled in and supported by this CPU
+Isa best_isa();                   // best supported; env DD_ISA=scalar|avx2|avx512|neon caps it
+Isa active_isa();                 // what kernels use now
+void set_isa(Isa isa);            // force a path (tests); throws dd::Error if unsupported
+const char* isa_name(Isa isa);
+
+void set_threads(int n);          // n <= 0: all cores
+int threads();
+
+// ---- matrix multiplication ---------------------------------------------------------------
+// y[m*ldy + n] = bias[n] + sum_k x[m*ldx + k] * W[n][k]   for m < M, n < N.
+// W holds N rows of K elements of `wtype` (F32, F16, BF16 or a block type), row i starting at
+// byte i * dtype_row_bytes(wtype, K). bias may be null. x and y must not overlap.
+void matmul(int64_t M, int64_t N, int64_t K,
+            const float* x, int64_t ldx,
+            const void* w, DType wtype,
+            const float* bias,
+            float* y, int64_t ldy);
+
+// ---- convolutions (NCHW, float activations, zero padding, groups 1, dilation 1) -----------
+struct Conv2dShape {
+    int64_t batch, cin, h, w;      // input
+    int64_t cout, kh, kw;          // kernel
+    int64_t stride_h, stride_w, pad_h, pad_w;
+    int64_t out_h() const { return (h + 2 * pad_h - kh) / stride_h + 1; }
+    int64_t out_w() const { return (w + 2 * pad_w - kw) / stride_w + 1; }
+};
+// weight: PyTorch layout (cout, cin, kh, kw) as cout rows of cin*kh*kw elements of wtype.
+void conv2d(const Conv2dShape& s, const float* in, const void* w, DType wtype,
+            const float* bias, float* out);
+
+// ConvTranspose2d with kernel == stride == k and no padding (blocks do not overlap):
+// out[n, co, k*y + a, k*x + b] = bias[co] + sum_ci in[n, ci, y, x] * W(ci, co, a, b).
+// weight: cout*k*k rows of cin elements of wtype, row index (co*k + a)*k + b
+// (the converter transposes PyTorch's (cin, cout, k, k) into this).
+void conv_transpose2d_kxk(int64_t batch, int64_t cin, int64_t h, int64_t w,
+                          int64_t cout, int64_t k,
+                          const float* in, const void* wt, DType wtype,
+                          const float* bias, float* out);
+
+// ---- attention ---------------------------------------------------------------------------
+// Strided view of a (batch, heads, tokens, dim) float tensor; dim is contiguous.
+struct AttnView {
+    const float* data;
+    int64_t s_batch, s_head, s_tok;  // element strides
+};
+struct AttentionArgs {
+    int64_t batch = 0, heads = 0, lq = 0, dim = 0;
+    AttnView q{}, k{}, v{};
+    // Keys/values of query batch b: the concatenation over g < n_groups of the lk tokens of
+    // k/v batch groups[b*n_groups + g]. groups == nullptr means kv batch b, n_groups 1.
+    int64_t lk = 0;
+    const int32_t* groups = nullptr;
+    int64_t n_groups = 1;
+    float scale = 1.0f;              // usually dim^-0.5
+    float* out = nullptr;            // (batch, heads, lq, dim) at the strides below
+    int64_t o_s_batch = 0, o_s_head = 0, o_s_tok = 0;
+};
+// softmax(q kᵀ * scale) v, tiled with an online softmax: memory O(tile), never lq x lk.
+void attention(const AttentionArgs& a);
+
+} // namespace dd::cpu
