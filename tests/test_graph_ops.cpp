@@ -30,7 +30,9 @@ double el(const Tensor* t, int64_t i0, int64_t i1 = 0, int64_t i2 = 0, int64_t i
     return t->f32()[((i3 * t->ne[2] + i2) * t->ne[1] + i1) * t->ne[0] + i0];
 }
 
-std::vector<float> run(Graph& g, Tensor* out, size_t* peak = nullptr, size_t* naive = nullptr) {
+// Runs g for `out`; the backend (which owns the activations) stays alive in `keep` if given.
+std::vector<float> run(Graph& g, Tensor* out, size_t* peak = nullptr, size_t* naive = nullptr,
+                       std::unique_ptr<Backend>* keep = nullptr) {
     g.output(out);
     auto be = make_backend("cpu", 2);
     be->compute(g);
@@ -38,6 +40,7 @@ std::vector<float> run(Graph& g, Tensor* out, size_t* peak = nullptr, size_t* na
     be->read(out, r.data());
     if (peak) *peak = be->peak_bytes();
     if (naive) *naive = be->naive_bytes();
+    if (keep) *keep = std::move(be);
     return r;
 }
 
@@ -269,8 +272,8 @@ TEST_CASE("attention on head views of a fused qkv tensor, plain and grouped") {
     Tensor* plain = attention(q, k, v, 0.35f);
     Tensor* grouped = attention(q, k, v, 0.35f, groups, 2);
     g.output(plain);
-    auto out_g = run(g, grouped);
-    auto be = make_backend("cpu", 1);
+    std::unique_ptr<Backend> be;
+    auto out_g = run(g, grouped, nullptr, nullptr, &be);
     auto qkv_at = [&](int part, int64_t d, int64_t h, int64_t l, int64_t bb) {
         return el(qkv, part * D * H + h * D + d, l, bb);
     };
@@ -298,7 +301,7 @@ TEST_CASE("attention on head views of a fused qkv tensor, plain and grouped") {
     };
     CHECK(max_rel_error(out_g, ref4(grouped->ne, ref_for({0, 2, 1, 1, 2, 0}))) < 1e-5);
     std::vector<float> out_p(size_t(plain->nelements()));
-    std::memcpy(out_p.data(), plain->data, out_p.size() * 4);
+    be->read(plain, out_p.data());
     CHECK(max_rel_error(out_p, ref4(plain->ne, ref_for({0, 1, 2}))) < 1e-5);
 }
 
@@ -311,7 +314,8 @@ TEST_CASE("conv2d and conv_transpose2d through the graph") {
     Tensor* wt = filled(g, 4, 2, 2, 3, 22, "wt");  // (Cin, k, k, Cout)
     Tensor* z = conv_transpose2d(y, wt, nullptr, 2);
     g.output(y);
-    auto out_z = run(g, z);
+    std::unique_ptr<Backend> be;
+    auto out_z = run(g, z, nullptr, nullptr, &be);
     auto ref_y = ref4(y->ne, [&](int64_t ox, int64_t oy, int64_t co, int64_t n) {
         double acc = el(b, co);
         for (int64_t ci = 0; ci < 3; ++ci)
@@ -323,7 +327,7 @@ TEST_CASE("conv2d and conv_transpose2d through the graph") {
         return acc;
     });
     std::vector<float> out_y(size_t(y->nelements()));
-    std::memcpy(out_y.data(), y->data, out_y.size() * 4);
+    be->read(y, out_y.data());
     CHECK(max_rel_error(out_y, ref_y) < 1e-5);
     auto ref_z = ref4(z->ne, [&](int64_t ox, int64_t oy, int64_t co, int64_t n) {
         double acc = 0;

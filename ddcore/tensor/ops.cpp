@@ -43,6 +43,18 @@ Tensor* cont(Tensor* x) {
     return y;
 }
 
+Tensor* expand(Tensor* x, int64_t ne0, int64_t ne1, int64_t ne2, int64_t ne3) {
+    const int64_t ne[kMaxDims] = {ne0, ne1, ne2, ne3};
+    size_t nb[kMaxDims];
+    for (int i = 0; i < kMaxDims; ++i) {
+        if (x->ne[i] != ne[i] && x->ne[i] != 1)
+            fail("expand: '%s' %s cannot be repeated to %lld in dimension %d", x->name.c_str(), x->shape_str().c_str(),
+                 (long long)ne[i], i);
+        nb[i] = x->ne[i] == 1 && ne[i] != 1 ? 0 : x->nb[i];
+    }
+    return view(x, ne, nb, 0);
+}
+
 Tensor* reshape(Tensor* x, int64_t ne0, int64_t ne1, int64_t ne2, int64_t ne3) {
     const int64_t ne[kMaxDims] = {ne0, ne1, ne2, ne3};
     if (ne0 * ne1 * ne2 * ne3 != x->nelements())

@@ -18,6 +18,9 @@ Tensor* permute(Tensor* x, int a0, int a1, int a2, int a3);
 // Elements [begin, end) of dimension dim (a view).
 Tensor* slice(Tensor* x, int dim, int64_t begin, int64_t end);
 Tensor* cont(Tensor* x);
+// A view repeating x along every dimension where x has size 1 (stride 0), e.g. a cls token
+// (D, 1, 1) seen as (D, 1, S).
+Tensor* expand(Tensor* x, int64_t ne0, int64_t ne1, int64_t ne2, int64_t ne3);
 Tensor* concat(Tensor* a, Tensor* b, int dim);
 
 // ---- linear algebra ------------------------------------------------------------------------

@@ -1,0 +1,58 @@
+#include "tensor_stream.h"
+
+#include <algorithm>
+
+#include "tensor/error.h"
+#include "type_summary.h"
+#include "tensor/quant.h"
+
+namespace dd {
+
+namespace {
+constexpr int64_t kChunkElements = int64_t(1) << 20;  // 4 MB of floats per chunk
+}
+
+void Progress::advance(uint64_t bytes, const std::string& tensor) {
+    done_ += bytes;
+    if (quiet_ || total_ == 0) return;
+    int pct = int(done_ * 100 / total_);
+    if (pct / 2 == last_pct_ / 2 && done_ != total_) return;
+    last_pct_ = pct;
+    std::fprintf(stderr, "\r[%3d%%] %s / %s  %-60.60s", pct, human_bytes(done_).c_str(),
+                 human_bytes(total_).c_str(), tensor.c_str());
+    std::fflush(stderr);
+}
+
+void Progress::finish() {
+    if (!quiet_ && last_pct_ >= 0) std::fprintf(stderr, "\n");
+}
+
+uint64_t tensor_bytes(DType type, const std::vector<int64_t>& ne) {
+    uint64_t rows = 1;
+    for (size_t d = 1; d < ne.size(); d++) rows *= uint64_t(ne[d]);
+    return rows * dtype_row_bytes(type, ne[0]);
+}
+
+GgufWriter::Producer stream_tensor(DType type, const std::vector<int64_t>& ne, FloatReader read,
+                                   Progress* progress, const std::string& name) {
+    return [type, ne, read, progress, name](const GgufWriter::Emit& emit) {
+        const int64_t row = ne[0];
+        int64_t rows = 1;
+        for (size_t d = 1; d < ne.size(); d++) rows *= ne[d];
+        const size_t row_bytes = dtype_row_bytes(type, row);
+        const int64_t chunk_rows = std::max<int64_t>(1, kChunkElements / row);
+        std::vector<float> x(size_t(std::min(rows, chunk_rows) * row));
+        std::vector<uint8_t> y(size_t(std::min(rows, chunk_rows)) * row_bytes);
+        for (int64_t r0 = 0; r0 < rows; r0 += chunk_rows) {
+            const int64_t nr = std::min(chunk_rows, rows - r0);
+            read(r0 * row, nr * row, x.data());
+#pragma omp parallel for schedule(static) if (nr * row >= 65536)
+            for (int64_t r = 0; r < nr; r++)
+                quantize_row(type, x.data() + r * row, y.data() + size_t(r) * row_bytes, row);
+            emit(y.data(), size_t(nr) * row_bytes);
+            if (progress) progress->advance(uint64_t(nr) * row_bytes, name);
+        }
+    };
+}
+
+} // namespace dd

@@ -1,0 +1,120 @@
+// dd-convert: upstream DrivingDepth / DA3-nested checkpoints (safetensors) -> one GGUF file.
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <string>
+
+#include "convert.h"
+#include "presets.h"
+#include "tensor/error.h"
+
+namespace {
+
+void usage(FILE* out) {
+    std::fprintf(out,
+        "usage: dd-convert MODEL.safetensors [--config CONFIG.json | --preset NAME]\n"
+        "                  [--merge OTHER.safetensors ...] --out OUT.gguf [--type TYPE] [--keep PATTERN=TYPE ...]\n"
+        "       dd-convert --random (--preset NAME | --config CONFIG.json) --out OUT.gguf [--type TYPE] [--seed N]\n"
+        "\n"
+        "Converts an upstream checkpoint (keys with or without the 'model.' prefix) into the single GGUF\n"
+        "file the runtime loads. Hyper-parameters come from --config (an upstream config.json; default:\n"
+        "config.json next to MODEL) or --preset, and are checked against every tensor shape.\n"
+        "\n"
+        "  --config FILE      upstream config.json (effective_constructor_args, or a preset model_name)\n"
+        "  --preset NAME      built-in hyper-parameters: %s\n"
+        "  --merge FILE       another safetensors file; on shared keys the file listed last wins\n"
+        "                     (e.g. the official DA3 file, then --merge the DrivingDepth weights)\n"
+        "  --out FILE         output GGUF (written as FILE.tmp, renamed when complete)\n"
+        "  --type TYPE        %s (default f32). Norms, biases, embeddings, 1-D and\n"
+        "                     tiny tensors stay f32; rows that do not fill whole blocks (conv kernels) get f16\n"
+        "  --keep PAT=TYPE    type for tensors whose GGUF name matches the glob PAT (repeatable; last wins)\n"
+        "  --random           write random values of every real shape (benchmarks without weights)\n"
+        "  --seed N           seed for --random (default %llu)\n"
+        "  --quiet            no progress or notes on stderr\n"
+        "  --help             this text\n"
+        "\n"
+        "PyTorch .pth files are not read (unpickling can run code); dd-convert prints the one-line Python\n"
+        "command that re-saves one as safetensors. Tensor names and metadata keys: gguf-weights/README.md.\n",
+        [] {
+            std::string s;
+            for (const std::string& p : dd::preset_names()) s += (s.empty() ? "" : ", ") + p;
+            return s;
+        }().c_str(),
+        dd::output_type_list().c_str(), (unsigned long long)dd::kDefaultRandomSeed);
+}
+
+[[noreturn]] void usage_error(const std::string& msg) {
+    std::fprintf(stderr, "dd-convert: %s\n(run dd-convert --help for usage)\n", msg.c_str());
+    std::exit(2);
+}
+
+} // namespace
+
+int main(int argc, char** argv) {
+    dd::ConvertOptions o;
+    bool quiet = false;
+    auto value = [&](int& i) -> std::string {
+        if (i + 1 >= argc) usage_error(std::string(argv[i]) + " needs a value");
+        return argv[++i];
+    };
+    try {
+        for (int i = 1; i < argc; i++) {
+            const std::string a = argv[i];
+            if (a == "-h" || a == "--help") {
+                usage(stdout);
+                return 0;
+            } else if (a == "--config") {
+                o.config = value(i);
+            } else if (a == "--preset") {
+                o.preset = value(i);
+            } else if (a == "--merge") {
+                o.merges.push_back(value(i));
+            } else if (a == "--out" || a == "-o") {
+                o.out = value(i);
+            } else if (a == "--type") {
+                o.type = dd::parse_output_type(value(i), "--type");
+            } else if (a == "--keep") {
+                o.keeps.push_back(dd::parse_keep_rule(value(i)));
+            } else if (a == "--random") {
+                o.random = true;
+            } else if (a == "--seed") {
+                const std::string v = value(i);
+                char* end = nullptr;
+                o.seed = std::strtoull(v.c_str(), &end, 10);
+                if (v.empty() || *end) usage_error("--seed '" + v + "' is not a number");
+            } else if (a == "--quiet" || a == "-q") {
+                quiet = true;
+            } else if (!a.empty() && a[0] == '-') {
+                usage_error("unknown option '" + a + "'");
+            } else if (o.input.empty()) {
+                o.input = a;
+            } else {
+                usage_error("more than one input file ('" + o.input + "', '" + a + "'); use --merge for more");
+            }
+        }
+        if (o.random && !o.input.empty()) usage_error("--random takes no input checkpoint");
+        if (!o.random && o.input.empty()) usage_error("no input checkpoint");
+        if (o.out.empty()) usage_error("no output: pass --out OUT.gguf");
+        if (quiet) o.log = nullptr;
+
+        const auto t0 = std::chrono::steady_clock::now();
+        dd::ConvertReport r = dd::convert_model(o);
+        const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        if (!quiet) {
+            std::printf("wrote %s: '%s', %zu tensors%s in %.1f s\n", o.out.c_str(), r.name.c_str(), r.tensors,
+                        r.skipped_official ? dd::strfmt(" (%zu official-only skipped)", r.skipped_official).c_str() : "",
+                        secs);
+            std::printf("model: %s\n", r.hp.has_drivingdepth() ? "DrivingDepth (adapter + pixel-scale head)"
+                                                              : "DA3 nested (no adapter: S_pix = 1)");
+            r.summary.print(stdout);
+        }
+        return 0;
+    } catch (const dd::Error& e) {
+        std::fprintf(stderr, "dd-convert: error: %s\n", e.what());
+        return 1;
+    } catch (const std::exception& e) {
+        std::fprintf(stderr, "dd-convert: error: %s\n", e.what());
+        return 1;
+    }
+}

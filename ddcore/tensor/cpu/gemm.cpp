@@ -1,0 +1,251 @@
+// Blocked GEMM driver (see gemm.h): packing of A and B, the loop nest around the micro-kernel,
+// odd-shaped tiles, and the OpenMP split of a panel's work.
+#include "gemm.h"
+
+#include <omp.h>
+
+#include <algorithm>
+#include <cstdlib>
+#include <cstring>
+#include <new>
+
+#include "../error.h"
+#include "../quant.h"
+#include "kernels.h"
+
+namespace dd::cpu::gemm {
+
+// ---- storage -------------------------------------------------------------------------------
+
+void AlignedBuffer::Free::operator()(float* p) const { std::free(p); }
+
+float* AlignedBuffer::get(size_t n) {
+    if (n > size_) {
+        const size_t bytes = (n * sizeof(float) + 63) / 64 * 64;
+        auto* p = static_cast<float*>(std::aligned_alloc(64, bytes));
+        if (!p) throw std::bad_alloc();
+        // Zeroed once so padding that kernels read but never keep is not garbage (NaN or
+        // denormals would only cost time, but zeros are predictable).
+        std::memset(p, 0, bytes);
+        data_.reset(p);
+        size_ = n;
+    }
+    return data_.get();
+}
+
+void Workspace::reserve(const Kernel& k, int threads) {
+    packed_a.get(size_t(threads) * size_t(k.mc + k.mr) * size_t(k.kc));
+    scratch.get(size_t(threads) * size_t(std::max(k.mr, k.nr)) * size_t(k.kc));
+}
+
+// ---- packing -------------------------------------------------------------------------------
+
+void pack_rows(const RowSource& src, int64_t r0, int64_t rows, int64_t k0, int64_t kc, int width,
+               float* dst, float* scratch) {
+    const DTypeTraits& tr = dtype_traits(src.type);
+    const size_t col_bytes = size_t(k0 / tr.block_size) * tr.block_bytes;
+    const auto* base = static_cast<const unsigned char*>(src.data);
+    const float* row[64];  // width <= 64 for every kernel
+    for (int64_t p0 = 0; p0 < rows; p0 += width) {
+        const int have = int(std::min<int64_t>(width, rows - p0));
+        for (int r = 0; r < have; ++r) {
+            const unsigned char* s = base + size_t(r0 + p0 + r) * src.row_bytes + col_bytes;
+            if (src.type == DType::F32) {
+                row[r] = reinterpret_cast<const float*>(s);
+            } else {
+                dequantize_row(src.type, s, scratch + r * kc, kc);
+                row[r] = scratch + r * kc;
+            }
+        }
+        float* d = dst + p0 * kc;
+        for (int64_t k = 0; k < kc; ++k, d += width) {
+            for (int r = 0; r < have; ++r) d[r] = row[r][k];
+            for (int r = have; r < width; ++r) d[r] = 0.0f;
+        }
+    }
+}
+
+void PackedPanelB::prepare(int64_t k0, int64_t kc, int tid, int nth) {
+    const int64_t strips = (n_ + nr_ - 1) / nr_;
+    const int64_t s0 = strips * tid / nth, s1 = strips * (tid + 1) / nth;
+    float* scratch = scratch_ ? scratch_ + size_t(tid) * size_t(nr_) * size_t(kc_max_) : nullptr;
+    for (int64_t s = s0; s < s1; ++s) pack_strip(s * nr_, k0, kc, buf_ + s * kc * nr_, scratch);
+    if (tid == 0) kc_ = kc;  // read by strip() only after the barrier that follows
+}
+
+const float* PackedPanelB::strip(int64_t j0, const int64_t** offsets) const {
+    *offsets = nullptr;
+    return buf_ + (j0 / nr_) * kc_ * nr_;
+}
+
+size_t prepacked_size(const Kernel& kern, int64_t M, int64_t K) {
+    return size_t(round_up(M, kern.mr)) * size_t(K);
+}
+
+void prepack_a(const Kernel& kern, int nth, const RowSource& a, int64_t M, int64_t K, float* dst) {
+    const int64_t mp = round_up(M, kern.mr), panels = mp / kern.mr;
+    const int64_t k_blocks = (K + kern.kc - 1) / kern.kc;
+    AlignedBuffer scratch;
+    scratch.get(size_t(nth) * size_t(kern.mr) * size_t(kern.kc));
+#pragma omp parallel for schedule(static) num_threads(nth) if (nth > 1)
+    for (int64_t item = 0; item < k_blocks * panels; ++item) {
+        const int64_t k0 = (item / panels) * kern.kc, p = item % panels;
+        const int64_t kc = std::min(kern.kc, K - k0);
+        const int64_t r0 = p * kern.mr;
+        float* s = scratch.data() + size_t(omp_get_thread_num()) * size_t(kern.mr * kern.kc);
+        pack_rows(a, r0, std::min<int64_t>(kern.mr, M - r0), k0, kc,
+                  kern.mr, dst + k0 * mp + r0 * kc, s);
+    }
+}
+
+// ---- tiles ---------------------------------------------------------------------------------
+
+namespace {
+
+constexpr int kMaxTile = 64 * 64;
+
+struct PanelContext {
+    const Kernel* kern;
+    const PanelOutput* out;
+    int64_t n;
+};
+
+// One tile at rows [i, i + rows) and panel columns [j0, j0 + nr): straight into C when those
+// columns are one run of memory, else through a local tile that is gathered and scattered.
+void run_tile(const PanelContext& ctx, TileArgs t, int64_t i, int64_t j0) {
+    const Kernel& kern = *ctx.kern;
+    const PanelOutput& out = *ctx.out;
+    const int nr = kern.nr;
+    t.row_init = out.row_bias ? out.row_bias + i : nullptr;
+
+    const int64_t first = out.cols->offset(j0);
+    const int64_t last = j0 + nr <= ctx.n ? out.cols->offset(j0 + nr - 1) : -1;
+    if (first >= 0 && last == first + nr - 1) {
+        t.c = out.base + i * out.ldc + first;
+        t.ldc = out.ldc;
+        t.col_init = out.col_bias ? out.col_bias + j0 : nullptr;
+        kern.tile(t);
+        return;
+    }
+
+    alignas(64) float tile[kMaxTile];
+    alignas(64) float col_init[64];
+    int64_t off[64];
+    for (int j = 0; j < nr; ++j) {
+        off[j] = j0 + j < ctx.n ? out.cols->offset(j0 + j) : -1;
+        col_init[j] = out.col_bias && off[j] >= 0 ? out.col_bias[j0 + j] : 0.0f;
+    }
+    if (t.accumulate) {
+        for (int r = 0; r < t.rows; ++r) {
+            const float* c = out.base + (i + r) * out.ldc;
+            for (int j = 0; j < nr; ++j) tile[r * nr + j] = off[j] >= 0 ? c[off[j]] : 0.0f;
+        }
+    }
+    t.c = tile;
+    t.ldc = nr;
+    t.col_init = out.col_bias ? col_init : nullptr;
+    kern.tile(t);
+    for (int r = 0; r < t.rows; ++r) {
+        float* c = out.base + (i + r) * out.ldc;
+        for (int j = 0; j < nr; ++j)
+            if (off[j] >= 0) c[off[j]] = tile[r * nr + j];
+    }
+}
+
+} // namespace
+
+void gemm_panel(const Kernel& kern, int nth, const ASource& a, int64_t M, int64_t K, PanelB& b,
+                int64_t n, const PanelOutput& out, Workspace& ws) {
+    if (M <= 0 || n <= 0 || K <= 0) return;
+    const int mr = kern.mr, nr = kern.nr;
+    const int64_t mc = std::min(kern.mc, round_up(M, mr));
+    const int64_t m_blocks = (M + mc - 1) / mc;
+    const int64_t strips = (n + nr - 1) / nr;
+    // Split the columns too when there are few row blocks, so every thread gets several items.
+    int64_t chunks = std::clamp<int64_t>((4 * nth + m_blocks - 1) / m_blocks, 1, strips);
+    const int64_t strips_per_chunk = (strips + chunks - 1) / chunks;
+    chunks = (strips + strips_per_chunk - 1) / strips_per_chunk;
+    const int64_t items = m_blocks * chunks;
+    const int64_t mp = round_up(M, mr);
+    const PanelContext ctx{&kern, &out, n};
+
+#pragma omp parallel num_threads(nth) if (nth > 1)
+    {
+        const int tid = omp_get_thread_num(), team = omp_get_num_threads();
+        float* own_a = ws.packed_a.data() + size_t(tid) * size_t(kern.mc + mr) * size_t(kern.kc);
+        float* scratch = ws.scratch.data() + size_t(tid) * size_t(std::max(mr, nr)) * size_t(kern.kc);
+        for (int64_t k0 = 0; k0 < K; k0 += kern.kc) {
+            const int64_t kc = std::min(kern.kc, K - k0);
+            b.prepare(k0, kc, tid, team);
+#pragma omp barrier
+            int64_t packed_block = -1;
+#pragma omp for schedule(dynamic, 1)
+            for (int64_t item = 0; item < items; ++item) {
+                const int64_t ib = item / chunks, chunk = item % chunks;
+                const int64_t i0 = ib * mc, rows = std::min(mc, M - i0);
+                const float* a_block;
+                if (a.packed) {
+                    a_block = a.packed + k0 * mp + i0 * kc;
+                } else {
+                    if (ib != packed_block) pack_rows(a.rows, i0, rows, k0, kc, mr, own_a, scratch);
+                    packed_block = ib;
+                    a_block = own_a;
+                }
+                const int64_t s1 = std::min(strips, (chunk + 1) * strips_per_chunk);
+                for (int64_t s = chunk * strips_per_chunk; s < s1; ++s) {
+                    TileArgs t;
+                    t.kc = kc;
+                    t.b = b.strip(s * nr, &t.b_offsets);
+                    t.accumulate = k0 > 0;
+                    for (int64_t ir = 0; ir < rows; ir += mr) {
+                        t.a = a_block + ir * kc;
+                        t.rows = int(std::min<int64_t>(mr, rows - ir));
+                        run_tile(ctx, t, i0 + ir, s * nr);
+                    }
+                }
+            }  // the implied barrier keeps B in place until every thread is done with it
+        }
+    }
+}
+
+void check_weight_type(const char* op, DType type, int64_t row_len) {
+    if (!dtype_is_known(uint32_t(type)))
+        fail("%s: unknown weight type id %u", op, unsigned(type));
+    if (type == DType::I32) fail("%s: weights of type i32 cannot be multiplied; expected f32, f16, bf16 or a block type", op);
+    const DTypeTraits& tr = dtype_traits(type);
+    if (row_len % tr.block_size != 0)
+        fail("%s: weight rows of %lld elements are not a multiple of the %s block size %lld",
+             op, (long long)row_len, tr.name, (long long)tr.block_size);
+}
+
+// ---- kernel choice -------------------------------------------------------------------------
+
+namespace {
+int64_t g_mc = 0, g_kc = 0, g_nc = 0;
+}
+
+void override_blocking(int64_t mc, int64_t kc, int64_t nc) {
+    g_mc = mc;
+    g_kc = kc;
+    g_nc = nc;
+}
+
+Kernel active_kernel() {
+    Kernel k;
+    switch (active_isa()) {
+#if defined(DD_ARCH_X86)
+    case Isa::Avx512: k = kernel_avx512(); break;
+    case Isa::Avx2: k = kernel_avx2(); break;
+#endif
+#if defined(DD_ARCH_ARM64)
+    case Isa::Neon: k = kernel_neon(); break;
+#endif
+    default: k = kernel_scalar(); break;
+    }
+    if (g_mc > 0) k.mc = round_up(g_mc, k.mr);
+    if (g_kc > 0) k.kc = round_up(g_kc, 32);
+    if (g_nc > 0) k.nc = round_up(g_nc, k.nr);
+    return k;
+}
+
+} // namespace dd::cpu::gemm

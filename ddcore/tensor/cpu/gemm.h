@@ -1,0 +1,132 @@
+// Internal cache-blocked GEMM driver shared by matmul and the convolutions (GotoBLAS/BLIS
+// scheme): C[M x n] (+)= A[M x K] * B[K x n] for one panel of n columns of B.
+//   A: M rows of K elements of any dtype, packed per mc x kc block (converted to f32 there).
+//   B: supplied by a PanelB, which either packs kc x n into nr-wide strips or exposes data the
+//      micro-kernel can read in place through per-k offsets (stride-1 convolutions).
+//   C: rows ldc apart; a ColumnMap places panel column j at offset col(j) within a row, or drops
+//      it (-1), so one panel can write into NCHW images, skip padding columns, etc.
+// Threads share the B panel and split the work over blocks of M and chunks of the panel's
+// columns. Nothing inside the parallel region throws: callers validate and allocate first.
+#pragma once
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+
+#include "../dtype.h"
+#include "matmul_kernel.h"
+
+namespace dd::cpu::gemm {
+
+// 64-byte aligned float storage that grows but never shrinks (reused across panels).
+class AlignedBuffer {
+public:
+    float* get(size_t n);  // may throw std::bad_alloc: call outside parallel regions
+    float* data() const { return data_.get(); }
+
+private:
+    struct Free { void operator()(float* p) const; };
+    std::unique_ptr<float, Free> data_;
+    size_t size_ = 0;
+};
+
+// M rows of K elements of `type`; row i starts at data + i * row_bytes.
+struct RowSource {
+    const void* data = nullptr;
+    size_t row_bytes = 0;
+    DType type = DType::F32;
+};
+
+// Packs rows [r0, r0 + rows) x columns [k0, k0 + kc) of src into panels of `width` rows:
+// element (k, r) of panel p at dst[p * width * kc + k * width + r], missing rows zero.
+// k0 and kc must be multiples of the block size except where k0 + kc is the row end.
+// scratch holds width * kc floats (used for non-F32 rows).
+void pack_rows(const RowSource& src, int64_t r0, int64_t rows, int64_t k0, int64_t kc, int width,
+               float* dst, float* scratch);
+
+// The B side of one panel of n columns.
+class PanelB {
+public:
+    virtual ~PanelB() = default;
+    // Make rows [k0, k0 + kc) available. Called by every thread (tid of nth) of the region,
+    // with a barrier after it; must not throw.
+    virtual void prepare(int64_t k0, int64_t kc, int tid, int nth) = 0;
+    // Start of the strip of nr columns at j0 for the block prepared last; *offsets gets the
+    // per-k offsets (already advanced to that block) or null for the packed k*nr layout.
+    virtual const float* strip(int64_t j0, const int64_t** offsets) const = 0;
+};
+
+// Packed B for a block of k: kc x n in nr-wide strips, strip s at buffer + s * kc * nr.
+// Threads split the strips; subclasses fill one in pack_strip.
+class PackedPanelB : public PanelB {
+public:
+    // buffer: kc_max * round_up(n, nr) floats; scratch: null, or threads * nr * kc_max floats
+    // handed to pack_strip (one slice per thread).
+    PackedPanelB(int64_t n, int nr, int64_t kc_max, float* buffer, float* scratch)
+        : n_(n), nr_(nr), kc_max_(kc_max), buf_(buffer), scratch_(scratch) {}
+    void prepare(int64_t k0, int64_t kc, int tid, int nth) override;
+    const float* strip(int64_t j0, const int64_t** offsets) const override;
+
+protected:
+    // Fill dst[k * nr + j] (k < kc, j < nr) for columns [j0, j0 + nr) of the panel; columns at
+    // or beyond n must be zero.
+    virtual void pack_strip(int64_t j0, int64_t k0, int64_t kc, float* dst, float* scratch) const = 0;
+    int64_t n_;
+    int nr_;
+
+private:
+    int64_t kc_max_;
+    float* buf_;
+    float* scratch_;
+    int64_t kc_ = 0;
+};
+
+// Output column placement for a panel (see top).
+class ColumnMap {
+public:
+    virtual ~ColumnMap() = default;
+    virtual int64_t offset(int64_t j) const = 0;  // -1: discard column j
+};
+
+struct PanelOutput {
+    float* base = nullptr;
+    int64_t ldc = 0;                  // distance between rows of C
+    const ColumnMap* cols = nullptr;  // panel column j -> offset within a row
+    const float* row_bias = nullptr;  // M values or null
+    const float* col_bias = nullptr;  // n values (panel columns) or null
+};
+
+// Per-call scratch for gemm_panel, allocated once and reused for every panel of a call.
+struct Workspace {
+    AlignedBuffer packed_a;  // threads * mc * kc
+    AlignedBuffer scratch;   // threads * mr * kc (dequantised rows)
+    void reserve(const Kernel& k, int threads);
+};
+
+// The A operand: rows packed block by block as needed, or all of A packed up front by
+// prepack_a (worth it when A is small and used by many panels, e.g. convolution weights).
+struct ASource {
+    RowSource rows;
+    const float* packed = nullptr;
+};
+// Floats prepack_a writes for an M x K operand.
+size_t prepacked_size(const Kernel& kern, int64_t M, int64_t K);
+// Packs all of A: the k block at k0 starts at dst + k0 * round_up(M, mr), panels of mr rows in
+// order within it. Runs on nth threads.
+void prepack_a(const Kernel& kern, int nth, const RowSource& a, int64_t M, int64_t K, float* dst);
+
+// C (+)= A * B for one panel; ws must be reserved for kern and nth threads.
+void gemm_panel(const Kernel& kern, int nth, const ASource& a, int64_t M, int64_t K,
+                PanelB& b, int64_t n, const PanelOutput& out, Workspace& ws);
+
+// Micro-kernel and blocking of the active ISA.
+Kernel active_kernel();
+// Tuning hook for timing experiments: overrides mc/kc/nc of every kernel (0 keeps the default).
+void override_blocking(int64_t mc, int64_t kc, int64_t nc);
+
+// Throws a dd::Error naming `op` unless rows of row_len elements of `type` can feed the GEMM
+// (a float or block type, row_len a multiple of its block size).
+void check_weight_type(const char* op, DType type, int64_t row_len);
+
+inline int64_t round_up(int64_t x, int64_t m) { return (x + m - 1) / m * m; }
+
+} // namespace dd::cpu::gemm

@@ -1,0 +1,114 @@
+// matmul: y = x * W^T + bias, W in any weight type. Large products go through the blocked
+// GEMM driver with W's rows packed (and converted to f32) panel by panel; products with only a
+// few rows of x skip packing and take dot products against each converted row of W.
+#include <omp.h>
+
+#include <algorithm>
+
+#include "../error.h"
+#include "../quant.h"
+#include "gemm.h"
+#include "kernels.h"
+
+namespace dd::cpu {
+namespace {
+
+// Below this many rows, packing W would cost more than the multiply itself.
+constexpr int64_t kFewRows = 8;
+
+// Rows [first, first + n) of W as the B operand of one panel.
+class WeightPanel : public gemm::PackedPanelB {
+public:
+    WeightPanel(const gemm::RowSource& w, int64_t first, int64_t n, int nr, int64_t kc_max,
+                float* buffer, float* scratch)
+        : PackedPanelB(n, nr, kc_max, buffer, scratch), w_(w), first_(first) {}
+
+protected:
+    void pack_strip(int64_t j0, int64_t k0, int64_t kc, float* dst, float* scratch) const override {
+        gemm::pack_rows(w_, first_ + j0, std::min<int64_t>(nr_, n_ - j0), k0, kc, nr_, dst, scratch);
+    }
+
+private:
+    gemm::RowSource w_;
+    int64_t first_;
+};
+
+// Panel column j is column j of y (the panel's base pointer already points at its first one).
+class SameColumns : public gemm::ColumnMap {
+public:
+    int64_t offset(int64_t j) const override { return j; }
+};
+
+void check_args(int64_t M, int64_t N, int64_t K, const float* x, int64_t ldx, const void* w,
+                DType wtype, float* y, int64_t ldy) {
+    if (M < 0 || N < 0 || K < 0)
+        fail("matmul: sizes must be >= 0 (got M %lld, N %lld, K %lld)", (long long)M,
+             (long long)N, (long long)K);
+    gemm::check_weight_type("matmul", wtype, K);
+    if (M == 0 || N == 0) return;
+    if (!y || (K > 0 && (!x || !w))) fail("matmul: x, w and y must be non-null");
+    if (ldx < K) fail("matmul: ldx %lld is smaller than K %lld", (long long)ldx, (long long)K);
+    if (ldy < N) fail("matmul: ldy %lld is smaller than N %lld", (long long)ldy, (long long)N);
+    if (K > 0) {
+        const float* x_end = x + (M - 1) * ldx + K;
+        const float* y_end = y + (M - 1) * ldy + N;
+        if (x < y_end && y < x_end) fail("matmul: x and y overlap; y must be a separate buffer");
+    }
+}
+
+void fill_bias(int64_t M, int64_t N, const float* bias, float* y, int64_t ldy) {
+    for (int64_t m = 0; m < M; ++m)
+        for (int64_t n = 0; n < N; ++n) y[m * ldy + n] = bias ? bias[n] : 0.0f;
+}
+
+void few_rows(const gemm::Kernel& kern, int64_t M, int64_t N, int64_t K, const float* x,
+              int64_t ldx, const gemm::RowSource& w, const float* bias, float* y, int64_t ldy) {
+    const int nth = int(std::max<int64_t>(1, std::min<int64_t>(threads(), N)));
+    gemm::AlignedBuffer rows;
+    if (w.type != DType::F32) rows.get(size_t(nth) * size_t(K));
+    const auto* wbase = static_cast<const unsigned char*>(w.data);
+#pragma omp parallel for schedule(static) num_threads(nth) if (nth > 1)
+    for (int64_t n = 0; n < N; ++n) {
+        const unsigned char* src = wbase + size_t(n) * w.row_bytes;
+        const float* wr = reinterpret_cast<const float*>(src);
+        if (w.type != DType::F32) {
+            float* buf = rows.data() + size_t(omp_get_thread_num()) * size_t(K);
+            dequantize_row(w.type, src, buf, K);
+            wr = buf;
+        }
+        for (int64_t m = 0; m < M; ++m)
+            y[m * ldy + n] = (bias ? bias[n] : 0.0f) + kern.dot(x + m * ldx, wr, K);
+    }
+}
+
+} // namespace
+
+void matmul(int64_t M, int64_t N, int64_t K, const float* x, int64_t ldx, const void* w,
+            DType wtype, const float* bias, float* y, int64_t ldy) {
+    check_args(M, N, K, x, ldx, w, wtype, y, ldy);
+    if (M == 0 || N == 0) return;
+    if (K == 0) return fill_bias(M, N, bias, y, ldy);
+
+    const gemm::Kernel kern = gemm::active_kernel();
+    const gemm::RowSource wsrc{w, dtype_row_bytes(wtype, K), wtype};
+    if (M < kFewRows) return few_rows(kern, M, N, K, x, ldx, wsrc, bias, y, ldy);
+
+    const int nth = std::max(1, threads());
+    const int64_t nc = std::min(gemm::round_up(N, kern.nr), kern.nc);
+    gemm::Workspace ws;
+    ws.reserve(kern, nth);
+    gemm::AlignedBuffer panel, scratch;
+    panel.get(size_t(kern.kc) * size_t(nc));
+    if (wtype != DType::F32) scratch.get(size_t(nth) * size_t(kern.nr) * size_t(kern.kc));
+
+    const gemm::ASource xs{{x, size_t(ldx) * sizeof(float), DType::F32}, nullptr};
+    const SameColumns cols;
+    for (int64_t j0 = 0; j0 < N; j0 += nc) {
+        const int64_t n = std::min(nc, N - j0);
+        WeightPanel b(wsrc, j0, n, kern.nr, kern.kc, panel.data(), scratch.data());
+        const gemm::PanelOutput out{y + j0, ldy, &cols, nullptr, bias ? bias + j0 : nullptr};
+        gemm::gemm_panel(kern, nth, xs, M, K, b, n, out, ws);
+    }
+}
+
+} // namespace dd::cpu

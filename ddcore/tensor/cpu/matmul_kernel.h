@@ -1,0 +1,46 @@
+// Internal interface between the blocked GEMM driver (gemm.cpp) and its per-ISA register
+// micro-kernels (matmul_<isa>.cpp). A micro-kernel computes one tile of at most mr x nr outputs
+// from a packed A panel and nr columns of B; everything about blocking, packing, threads and
+// odd shapes is the driver's job.
+#pragma once
+#include <cstdint>
+
+namespace dd::cpu::gemm {
+
+// One output tile: c[i*ldc + j] for i < rows, j < nr.
+//   A: packed panel, element (k, i) at a[k*mr + i] (panel stride is always mr, even when
+//      rows < mr).
+//   B: row k of the tile's nr columns starts at b + (b_offsets ? b_offsets[k] : k*nr). The
+//      offsets let convolutions read B straight out of an image without packing it.
+//   Start value: the old c when accumulate, else row_init[i] + col_init[j] (either may be null,
+//   meaning zeros). col_init, when given, holds nr values.
+struct TileArgs {
+    int64_t kc = 0;
+    const float* a = nullptr;
+    const float* b = nullptr;
+    const int64_t* b_offsets = nullptr;
+    float* c = nullptr;
+    int64_t ldc = 0;
+    int rows = 0;
+    const float* row_init = nullptr;
+    const float* col_init = nullptr;
+    bool accumulate = false;
+};
+
+struct Kernel {
+    int mr, nr;              // register tile
+    int64_t mc, kc, nc;      // cache blocks: A block mc x kc (L2), B panel kc x nc; kc % 32 == 0
+    void (*tile)(const TileArgs& t);                     // must not throw
+    float (*dot)(const float* a, const float* b, int64_t n);  // for the few-rows path
+};
+
+Kernel kernel_scalar();
+#if defined(DD_ARCH_X86)
+Kernel kernel_avx2();
+Kernel kernel_avx512();
+#endif
+#if defined(DD_ARCH_ARM64)
+Kernel kernel_neon();
+#endif
+
+} // namespace dd::cpu::gemm

@@ -1,0 +1,178 @@
+#include "bench_ops.h"
+
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <functional>
+#include <random>
+#include <sstream>
+#include <thread>
+
+#include "tensor/cpu/kernels.h"
+#include "tensor/error.h"
+#include "tensor/quant.h"
+
+using namespace dd;
+
+namespace {
+
+std::vector<std::string> split(const std::string& s) {
+    std::vector<std::string> out;
+    std::stringstream ss(s);
+    for (std::string item; std::getline(ss, item, ',');)
+        if (!item.empty()) out.push_back(item);
+    return out;
+}
+
+std::vector<float> randn(size_t n, uint32_t seed) {
+    std::mt19937 rng(seed);
+    std::normal_distribution<float> d(0.0f, 1.0f);
+    std::vector<float> v(n);
+    for (float& x : v) x = d(rng);
+    return v;
+}
+
+// Best of `reps` runs after one warm-up, in seconds.
+double best_time(int reps, const std::function<void()>& fn) {
+    fn();
+    double best = 1e30;
+    for (int r = 0; r < reps; ++r) {
+        auto t0 = std::chrono::steady_clock::now();
+        fn();
+        best = std::min(best, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+    }
+    return best;
+}
+
+// Nominal clock from /proc/cpuinfo (MHz), 0 if unknown.
+double cpu_mhz() {
+    std::ifstream f("/proc/cpuinfo");
+    for (std::string line; std::getline(f, line);)
+        if (line.rfind("cpu MHz", 0) == 0) return std::atof(line.substr(line.find(':') + 1).c_str());
+    return 0;
+}
+
+// f32 peak per core: 2 FMA pipes × lanes × 2 FLOP at the nominal clock (an estimate: turbo and
+// AVX-512 down-clocking move the real figure).
+double peak_gflops_per_core(cpu::Isa isa) {
+    const double lanes = isa == cpu::Isa::Avx512 ? 16 : isa == cpu::Isa::Avx2 ? 8 : isa == cpu::Isa::Neon ? 4 : 1;
+    return 2.0 * lanes * 2.0 * cpu_mhz() / 1000.0;
+}
+
+struct Row { std::string kernel, shape, type; int threads; double seconds, gflop; };
+
+} // namespace
+
+int bench_ops(const std::vector<std::string>& args) {
+    std::vector<int> thread_counts = {1, int(std::thread::hardware_concurrency())};
+    std::vector<std::string> types = {"f32", "f16", "bf16", "q8_0", "q4_0"};
+    bool full = false;
+    int reps = 3;
+    for (size_t i = 0; i < args.size(); ++i) {
+        const std::string& a = args[i];
+        auto value = [&]() -> std::string {
+            if (i + 1 >= args.size()) fail("option %s needs a value", a.c_str());
+            return args[++i];
+        };
+        if (a == "--threads") {
+            thread_counts.clear();
+            for (auto& t : split(value())) thread_counts.push_back(std::atoi(t.c_str()));
+        } else if (a == "--types") {
+            types = split(value());
+        } else if (a == "--isa") {
+            const std::string name = value();
+            bool ok = false;
+            for (cpu::Isa isa : {cpu::Isa::Scalar, cpu::Isa::Avx2, cpu::Isa::Avx512, cpu::Isa::Neon})
+                if (name == cpu::isa_name(isa)) { cpu::set_isa(isa); ok = true; }
+            if (!ok) fail("unknown --isa '%s' (scalar, avx2, avx512, neon)", name.c_str());
+        } else if (a == "--full") {
+            full = true;
+        } else if (a == "--reps") {
+            reps = std::max(1, std::atoi(value().c_str()));
+        } else {
+            fail("unknown option '%s'", a.c_str());
+        }
+    }
+    const cpu::Isa isa = cpu::active_isa();
+    std::printf("dd-bench ops: isa %s, %.0f MHz nominal, est. f32 peak %.1f GFLOP/s per core%s\n", cpu::isa_name(isa),
+                cpu_mhz(), peak_gflops_per_core(isa), full ? "" : " (reduced shapes; --full for the real ones)");
+    std::vector<Row> rows;
+
+    // ViT-G qkv projection: M tokens × K 1536 → N 4608.
+    const int64_t M = full ? 17304 : 2048, K = 1536, N = 4608;
+    const auto x = randn(size_t(M * K), 1);
+    const auto wf = randn(size_t(N * K), 2);
+    std::vector<float> y(size_t(M * N));
+    for (const std::string& tname : types) {
+        DType t;
+        if (!dtype_from_name(tname, &t)) fail("unknown type '%s'", tname.c_str());
+        std::vector<unsigned char> w(dtype_row_bytes(t, K) * size_t(N));
+        for (int64_t r = 0; r < N; ++r) quantize_row(t, &wf[size_t(r * K)], &w[size_t(r) * dtype_row_bytes(t, K)], K);
+        for (int th : thread_counts) {
+            cpu::set_threads(th);
+            double s = best_time(reps, [&] { cpu::matmul(M, N, K, x.data(), K, w.data(), t, nullptr, y.data(), N); });
+            rows.push_back({"matmul", strfmt("%lldx%lldx%lld", (long long)M, (long long)K, (long long)N), tname, th, s,
+                            2.0 * M * N * K * 1e-9});
+        }
+    }
+    // Convolutions: DPT output_conv2 (3×3, 128→32 at 280×504) and the ViT-G patch embed.
+    struct ConvCase { const char* name; cpu::Conv2dShape s; };
+    const ConvCase convs[] = {
+        {"conv3x3 128->32 280x504", {1, 128, 280, 504, 32, 3, 3, 1, 1, 1, 1}},
+        {"conv14x14/14 3->1536 280x504", {1, 3, 280, 504, 1536, 14, 14, 14, 14, 0, 0}},
+    };
+    for (const ConvCase& c : convs) {
+        const auto in = randn(size_t(c.s.batch * c.s.cin * c.s.h * c.s.w), 3);
+        const auto wt = randn(size_t(c.s.cout * c.s.cin * c.s.kh * c.s.kw), 4);
+        std::vector<float> out(size_t(c.s.batch * c.s.cout * c.s.out_h() * c.s.out_w()));
+        const double gflop = 2.0 * double(out.size()) * double(c.s.cin * c.s.kh * c.s.kw) * 1e-9;
+        for (int th : thread_counts) {
+            cpu::set_threads(th);
+            double s = best_time(reps, [&] { cpu::conv2d(c.s, in.data(), wt.data(), DType::F32, nullptr, out.data()); });
+            rows.push_back({"conv2d", c.name, "f32", th, s, gflop});
+        }
+    }
+    // Attention: global (all 24 images) and local (one image) sequences, head dim 64.
+    struct AttnCase { const char* name; int64_t batch, heads, L; };
+    const AttnCase attns[] = {
+        {"global", 1, full ? 24 : 1, full ? 17304 : 4096},
+        {"local", full ? 24 : 4, full ? 24 : 4, 721},
+    };
+    for (const AttnCase& c : attns) {
+        const int64_t D = 64, row = 3 * c.heads * D;
+        const auto qkv = randn(size_t(c.batch * c.L * row), 5);
+        std::vector<float> out(size_t(c.batch * c.L * c.heads * D));
+        cpu::AttentionArgs a;
+        a.batch = c.batch;
+        a.heads = c.heads;
+        a.lq = c.L;
+        a.lk = c.L;
+        a.dim = D;
+        auto view = [&](int part) { return cpu::AttnView{qkv.data() + part * c.heads * D, c.L * row, D, row}; };
+        a.q = view(0);
+        a.k = view(1);
+        a.v = view(2);
+        a.scale = 0.125f;
+        a.out = out.data();
+        a.o_s_batch = c.L * c.heads * D;
+        a.o_s_head = D;
+        a.o_s_tok = c.heads * D;
+        const double gflop = 4.0 * double(c.batch * c.heads) * double(c.L) * double(c.L) * double(D) * 1e-9;
+        for (int th : thread_counts) {
+            cpu::set_threads(th);
+            double s = best_time(reps, [&] { cpu::attention(a); });
+            rows.push_back({"attention", strfmt("%s B%lld H%lld L%lld d64", c.name, (long long)c.batch,
+                                                (long long)c.heads, (long long)c.L),
+                            "f32", th, s, gflop});
+        }
+    }
+    const double peak = peak_gflops_per_core(isa);
+    std::printf("\n| kernel | shape | weights | threads | ms | GFLOP/s | %% of est. peak |\n|---|---|---|---:|---:|---:|---:|\n");
+    for (const Row& r : rows) {
+        const double gfs = r.gflop / r.seconds;
+        std::printf("| %s | %s | %s | %d | %.2f | %.1f | %.0f%% |\n", r.kernel.c_str(), r.shape.c_str(), r.type.c_str(),
+                    r.threads, r.seconds * 1e3, gfs, peak > 0 ? 100.0 * gfs / (peak * r.threads) : 0.0);
+    }
+    return 0;
+}

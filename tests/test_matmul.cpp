@@ -1,0 +1,151 @@
+// cpu::matmul against a double-precision reference, for every SIMD path this machine has,
+// every weight type, awkward shapes and strides, and one and two threads.
+#include <doctest/doctest.h>
+
+#include <cstring>
+#include <random>
+#include <vector>
+
+#include "kernel_test_util.h"
+#include "tensor/cpu/gemm.h"
+#include "tensor/cpu/kernels.h"
+#include "tensor/error.h"
+
+using namespace dd;
+
+namespace {
+
+struct Shape {
+    int64_t M, N, K, ldx_extra, ldy_extra;
+    bool bias;
+};
+
+constexpr float kSentinel = -12345.0f;
+
+// Runs one matmul and checks it. Returns the output (with sentinels in the ldy padding).
+std::vector<float> run_and_check(std::mt19937& rng, const Shape& s, DType type, double tol) {
+    const int64_t ldx = s.K + s.ldx_extra, ldy = s.N + s.ldy_extra;
+    const std::vector<float> x = kt::random_floats(rng, size_t(std::max<int64_t>(1, s.M * ldx)));
+    const kt::Weights w = kt::make_weights(rng, type, s.N, s.K);
+    const std::vector<float> bias = kt::random_floats(rng, size_t(s.N));
+    std::vector<float> y(size_t(std::max<int64_t>(1, s.M * ldy)), kSentinel);
+
+    cpu::matmul(s.M, s.N, s.K, x.data(), ldx, w.bytes.data(), type, s.bias ? bias.data() : nullptr,
+                y.data(), ldy);
+
+    std::vector<float> got;
+    std::vector<double> want, scale;
+    for (int64_t m = 0; m < s.M; ++m) {
+        for (int64_t n = 0; n < s.N; ++n) {
+            double acc = s.bias ? bias[size_t(n)] : 0.0, mag = std::fabs(acc);
+            for (int64_t k = 0; k < s.K; ++k) {
+                const double p = double(x[size_t(m * ldx + k)]) * w.values[size_t(n * s.K + k)];
+                acc += p;
+                mag += std::fabs(p);
+            }
+            got.push_back(y[size_t(m * ldy + n)]);
+            want.push_back(acc);
+            scale.push_back(mag);
+        }
+        for (int64_t n = s.N; n < ldy; ++n)
+            REQUIRE_MESSAGE(y[size_t(m * ldy + n)] == kSentinel, "wrote into the ldy padding");
+    }
+    const double err = kt::worst_relative_error(got, want, scale);
+    CHECK_MESSAGE(err <= tol, "M " << s.M << " N " << s.N << " K " << s.K << " ldx " << ldx
+                                   << " ldy " << ldy << " type " << dtype_name(type) << " isa "
+                                   << cpu::isa_name(cpu::active_isa()) << " threads "
+                                   << cpu::threads() << ": relative error " << err);
+    return y;
+}
+
+std::vector<Shape> shapes_for(std::mt19937& rng, int64_t block) {
+    std::vector<Shape> v = {
+        {1, 1, 1, 0, 0, true},     {1, 1, 7, 0, 0, false},    {1, 33, 5, 3, 2, true},
+        {2, 3, 4, 0, 1, true},     {7, 5, 9, 1, 0, true},     {8, 1, 3, 0, 0, true},
+        {9, 17, 13, 2, 5, true},   {13, 31, 1, 0, 3, true},   {14, 32, 16, 0, 0, true},
+        {15, 33, 17, 1, 1, false}, {29, 65, 40, 0, 0, true},  {37, 47, 300, 5, 7, true},
+        {170, 20, 33, 0, 0, true}, {10, 4700, 24, 0, 0, true}, {45, 70, 530, 0, 0, true},
+    };
+    std::uniform_int_distribution<int64_t> dm(1, 90), dn(1, 140), dk(1, 300), dpad(0, 6);
+    for (int i = 0; i < 6; ++i) v.push_back({dm(rng), dn(rng), dk(rng), dpad(rng), dpad(rng), i % 3 != 0});
+    for (auto& s : v) s.K = (s.K + block - 1) / block * block;  // block types need whole blocks
+    return v;
+}
+
+} // namespace
+
+TEST_CASE("matmul matches a double-precision reference on every path and weight type") {
+    kt::CpuStateGuard guard;
+    std::mt19937 rng(1234);
+    for (cpu::Isa isa : kt::available_isas()) {
+        cpu::set_isa(isa);
+        for (DType type : kt::all_weight_types()) {
+            const std::vector<Shape> shapes = shapes_for(rng, kt::block_of(type));
+            for (const Shape& s : shapes) {
+                for (int nt : {1, 2}) {
+                    cpu::set_threads(nt);
+                    std::mt19937 same = rng;  // identical inputs for both thread counts
+                    run_and_check(same, s, type, 1e-5);
+                }
+                rng.discard(1);
+            }
+        }
+    }
+}
+
+TEST_CASE("matmul gives bit-identical results for 1 and 2 threads") {
+    kt::CpuStateGuard guard;
+    for (cpu::Isa isa : kt::available_isas()) {
+        cpu::set_isa(isa);
+        for (Shape s : {Shape{3, 50, 64, 0, 0, true}, Shape{100, 90, 608, 3, 1, true}}) {
+            std::mt19937 a(7), b(7);
+            cpu::set_threads(1);
+            const std::vector<float> y1 = run_and_check(a, s, DType::Q4_1, 1e-5);
+            cpu::set_threads(2);
+            const std::vector<float> y2 = run_and_check(b, s, DType::Q4_1, 1e-5);
+            CHECK(std::memcmp(y1.data(), y2.data(), y1.size() * sizeof(float)) == 0);
+        }
+    }
+}
+
+TEST_CASE("matmul with tiny cache blocks exercises every block boundary") {
+    kt::CpuStateGuard guard;
+    std::mt19937 rng(99);
+    for (cpu::Isa isa : kt::available_isas()) {
+        cpu::set_isa(isa);
+        const cpu::gemm::Kernel k = cpu::gemm::active_kernel();
+        // Blocks of two row panels, one k block of 32 and panels of three strips.
+        cpu::gemm::override_blocking(2 * k.mr, 32, 3 * k.nr);
+        for (DType type : {DType::F32, DType::Q5_1, DType::BF16}) {
+            for (Shape s : {Shape{5 * k.mr + 3, 7 * k.nr + 5, 3 * 32 + 0, 1, 2, true},
+                            Shape{2 * k.mr, 3 * k.nr, 64, 0, 0, false},
+                            Shape{61, 10 * k.nr - 1, 96, 0, 3, true}}) {
+                for (int nt : {1, 2}) {
+                    cpu::set_threads(nt);
+                    run_and_check(rng, s, type, 1e-5);
+                }
+            }
+        }
+        cpu::gemm::override_blocking(0, 0, 0);
+    }
+}
+
+TEST_CASE("matmul with K = 0 writes the bias") {
+    std::vector<float> y(6, 1.0f);
+    const float bias[3] = {1, 2, 3};
+    cpu::matmul(2, 3, 0, nullptr, 0, nullptr, DType::F32, bias, y.data(), 3);
+    CHECK(y == std::vector<float>{1, 2, 3, 1, 2, 3});
+    cpu::matmul(2, 3, 0, nullptr, 0, nullptr, DType::F32, nullptr, y.data(), 3);
+    CHECK(y == std::vector<float>(6, 0.0f));
+}
+
+TEST_CASE("matmul rejects bad arguments with an error, never an abort") {
+    std::vector<float> x(64, 1.0f), w(64, 1.0f), y(64, 0.0f);
+    CHECK_THROWS_AS(cpu::matmul(-1, 2, 2, x.data(), 2, w.data(), DType::F32, nullptr, y.data(), 2), Error);
+    CHECK_THROWS_AS(cpu::matmul(2, 2, 4, x.data(), 3, w.data(), DType::F32, nullptr, y.data(), 2), Error);
+    CHECK_THROWS_AS(cpu::matmul(2, 4, 2, x.data(), 2, w.data(), DType::F32, nullptr, y.data(), 3), Error);
+    CHECK_THROWS_AS(cpu::matmul(1, 1, 16, x.data(), 16, w.data(), DType::Q8_0, nullptr, y.data(), 1), Error);
+    CHECK_THROWS_AS(cpu::matmul(1, 1, 4, x.data(), 4, w.data(), DType::I32, nullptr, y.data(), 1), Error);
+    CHECK_THROWS_AS(cpu::matmul(2, 2, 2, x.data(), 2, w.data(), DType::F32, nullptr, x.data() + 1, 2), Error);
+    CHECK_THROWS_AS(cpu::matmul(2, 2, 2, nullptr, 2, w.data(), DType::F32, nullptr, y.data(), 2), Error);
+}
