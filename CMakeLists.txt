@@ -82,7 +82,7 @@ foreach(dir ${DD_TOOL_DIRS})
     get_filename_component(tool ${dir} NAME)
     add_executable(${tool} ${tool_sources})
     target_link_libraries(${tool} PRIVATE ddcore)
-    if(dir MATCHES "/convert/" AND TARGET ddconvert)
+    if(TARGET ddconvert)  # converter library: dd-convert, dd-quantize, dd-parity
       target_link_libraries(${tool} PRIVATE ddconvert)
     endif()
     set_target_properties(${tool} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)

@@ -116,17 +116,18 @@ void check_against(const std::vector<TensorSpec>& specs, const Checkpoint& ck, c
         }
         const SafetensorsTensor& t = *c->t;
         if (t.shape != s.shape)
-            fail("%s: tensor '%s' has shape %s, but %s (%s) gives %s", ck.path_of(*c).c_str(), t.name.c_str(),
-                 t.shape_str().c_str(), s.origin.c_str(), hp_source.c_str(), shape_string(s.shape).c_str());
+            fail("%s: tensor '%s' has shape %s, but the hyper-parameters give %s (%s; from %s)",
+                 ck.path_of(*c).c_str(), t.name.c_str(), t.shape_str().c_str(), shape_string(s.shape).c_str(),
+                 s.origin.c_str(), hp_source.c_str());
         if (!float_dtype(t.dtype))
             fail("%s: tensor '%s' has dtype %s; weights must be F32, F16, BF16 or F64", ck.path_of(*c).c_str(),
                  t.name.c_str(), st_dtype_name(t.dtype));
     }
     const std::string& main = ck.files().front()->path();
     if (!missing.empty())
-        fail("%s: %zu tensor%s required by %s %s missing: %s (needed for %s)", main.c_str(), missing.size(),
-             missing.size() == 1 ? "" : "s", hp_source.c_str(), missing.size() == 1 ? "is" : "are",
-             examples(missing).c_str(), first_missing_origin.c_str());
+        fail("%s: %zu tensor%s required by the hyper-parameters %s missing: %s (%s; from %s)", main.c_str(),
+             missing.size(), missing.size() == 1 ? "" : "s", missing.size() == 1 ? "is" : "are",
+             examples(missing).c_str(), first_missing_origin.c_str(), hp_source.c_str());
     std::vector<std::string> unexpected;
     for (const auto& e : ck.tensors()) {
         if (expected.count(e.first)) continue;

@@ -1,5 +1,7 @@
 #include "tensor_stream.h"
 
+#include <unistd.h>
+
 #include <algorithm>
 
 #include "tensor/error.h"
@@ -10,21 +12,25 @@ namespace dd {
 
 namespace {
 constexpr int64_t kChunkElements = int64_t(1) << 20;  // 4 MB of floats per chunk
+constexpr uint64_t kQuietBelowBytes = 64u << 20;       // small models finish before progress helps
 }
 
 void Progress::advance(uint64_t bytes, const std::string& tensor) {
     done_ += bytes;
-    if (quiet_ || total_ == 0) return;
-    int pct = int(done_ * 100 / total_);
-    if (pct / 2 == last_pct_ / 2 && done_ != total_) return;
+    if (quiet_ || total_ < kQuietBelowBytes) return;
+    // A terminal gets one line redrawn every 1%; a log file a new line every 10%.
+    const bool tty = isatty(fileno(stderr));
+    const int step = tty ? 1 : 10;
+    const int pct = int(done_ * 100 / total_);
+    if (pct / step == last_pct_ / step) return;
     last_pct_ = pct;
-    std::fprintf(stderr, "\r[%3d%%] %s / %s  %-60.60s", pct, human_bytes(done_).c_str(),
-                 human_bytes(total_).c_str(), tensor.c_str());
+    std::fprintf(stderr, tty ? "\r[%3d%%] %s / %s  %-60.60s" : "[%3d%%] %s / %s  %s\n", pct,
+                 human_bytes(done_).c_str(), human_bytes(total_).c_str(), tensor.c_str());
     std::fflush(stderr);
 }
 
 void Progress::finish() {
-    if (!quiet_ && last_pct_ >= 0) std::fprintf(stderr, "\n");
+    if (!quiet_ && last_pct_ >= 0 && isatty(fileno(stderr))) std::fprintf(stderr, "\n");
 }
 
 uint64_t tensor_bytes(DType type, const std::vector<int64_t>& ne) {

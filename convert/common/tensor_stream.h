@@ -13,7 +13,7 @@
 
 namespace dd {
 
-// Prints "[ 42%] 3.01 GB / 7.18 GB  <tensor>" to stderr at most every 2% of the total.
+// Prints "[ 42%] 3.01 GB / 7.18 GB  <tensor>" to stderr for outputs of 64 MB and more.
 class Progress {
 public:
     Progress(uint64_t total_bytes, bool quiet) : total_(total_bytes), quiet_(quiet) {}

@@ -41,10 +41,15 @@ struct FlashTile {
     // rows into the running max m.
     template <int R>
     static void scores(const float* qt, int64_t dim, const float* const* kr, float* s, float* m) {
-        vec acc[R][C];
-        for (int r = 0; r < R; ++r)
-            for (int v = 0; v < C; ++v) acc[r][v] = V::zero();
-        for (int64_t c = 0; c < dim; ++c) {
+        // The first product initialises the accumulators (dim >= 1): no zeroing, and no
+        // zero-trip path that would keep them in memory.
+        vec acc[R][C], q0[C];
+        for (int v = 0; v < C; ++v) q0[v] = V::load(qt + v * W);
+        for (int r = 0; r < R; ++r) {
+            const vec b = V::bcast(kr[r]);
+            for (int v = 0; v < C; ++v) acc[r][v] = V::mul(b, q0[v]);
+        }
+        for (int64_t c = 1; c < dim; ++c) {
             vec q[C];
             for (int v = 0; v < C; ++v) q[v] = V::load(qt + c * BR + v * W);
             for (int r = 0; r < R; ++r) {
@@ -118,17 +123,18 @@ struct FlashTile {
     // S := 2^(S - m). S - m is finite and <= 0, which lets exp2_le0 skip its range clamp.
     static void softmax_step(float* s, int64_t nb, const float* m, const float* m_prev, float* l,
                              float* alpha) {
-        for (int v = 0; v < C; ++v) {
-            const vec mx = V::load(m + v * W);
-            vec sum = V::zero();
-            for (int64_t j = 0; j < nb; ++j) {
-                const vec p = V::exp2_le0(V::sub(V::load(s + j * BR + v * W), mx));
+        vec mx[C], sum[C];
+        for (int v = 0; v < C; ++v) mx[v] = V::load(m + v * W), sum[v] = V::zero();
+        for (int64_t j = 0; j < nb; ++j)  // C independent chains per row, for ILP
+            for (int v = 0; v < C; ++v) {
+                const vec p = V::exp2_le0(V::sub(V::load(s + j * BR + v * W), mx[v]));
                 V::store(s + j * BR + v * W, p);
-                sum = V::add(sum, p);
+                sum[v] = V::add(sum[v], p);
             }
-            const vec a = V::exp2(V::sub(V::load(m_prev + v * W), mx));  // m_prev may be -inf
+        for (int v = 0; v < C; ++v) {
+            const vec a = V::exp2(V::sub(V::load(m_prev + v * W), mx[v]));  // m_prev may be -inf
             V::store(alpha + v * W, a);
-            V::store(l + v * W, V::fma(V::load(l + v * W), a, sum));
+            V::store(l + v * W, V::fma(V::load(l + v * W), a, sum[v]));
         }
     }
 

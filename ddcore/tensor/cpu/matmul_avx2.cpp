@@ -11,23 +11,26 @@ namespace {
 
 constexpr int kMr = 6, kNr = 16;
 
-template <int Rows>
+// Indirect: B rows through t.b_offsets; a template flag so the k loop has no branch.
+template <int Rows, bool Indirect>
 void tile_rows(const TileArgs& t) {
     float* const c = t.c;
     const int64_t ldc = t.ldc;
+    // The old C is added after the k loop, not loaded before it: C is usually not cached, and
+    // the prefetches issued here have the whole loop to bring it in.
+#pragma GCC unroll 6
+    for (int i = 0; i < Rows; ++i) {
+        __builtin_prefetch(c + i * ldc, 1);
+        __builtin_prefetch(c + i * ldc + kNr - 1, 1);
+    }
     __m256 lo[Rows], hi[Rows];
-    if (t.accumulate) {
+    {
+        const bool init = !t.accumulate;
+        const __m256 col_lo = init && t.col_init ? _mm256_loadu_ps(t.col_init) : _mm256_setzero_ps();
+        const __m256 col_hi = init && t.col_init ? _mm256_loadu_ps(t.col_init + 8) : _mm256_setzero_ps();
 #pragma GCC unroll 6
         for (int i = 0; i < Rows; ++i) {
-            lo[i] = _mm256_loadu_ps(c + i * ldc);
-            hi[i] = _mm256_loadu_ps(c + i * ldc + 8);
-        }
-    } else {
-        const __m256 col_lo = t.col_init ? _mm256_loadu_ps(t.col_init) : _mm256_setzero_ps();
-        const __m256 col_hi = t.col_init ? _mm256_loadu_ps(t.col_init + 8) : _mm256_setzero_ps();
-#pragma GCC unroll 6
-        for (int i = 0; i < Rows; ++i) {
-            const __m256 r = _mm256_set1_ps(t.row_init ? t.row_init[i] : 0.0f);
+            const __m256 r = _mm256_set1_ps(init && t.row_init ? t.row_init[i] : 0.0f);
             lo[i] = _mm256_add_ps(col_lo, r);
             hi[i] = _mm256_add_ps(col_hi, r);
         }
@@ -35,13 +38,20 @@ void tile_rows(const TileArgs& t) {
     const float* a = t.a;
     const int64_t* off = t.b_offsets;
     for (int64_t k = 0; k < t.kc; ++k, a += kMr) {
-        const float* b = t.b + (off ? off[k] : k * kNr);
+        const float* b = t.b + (Indirect ? off[k] : k * kNr);
         const __m256 b_lo = _mm256_loadu_ps(b), b_hi = _mm256_loadu_ps(b + 8);
 #pragma GCC unroll 6
         for (int i = 0; i < Rows; ++i) {
             const __m256 ai = _mm256_broadcast_ss(a + i);
             lo[i] = _mm256_fmadd_ps(ai, b_lo, lo[i]);
             hi[i] = _mm256_fmadd_ps(ai, b_hi, hi[i]);
+        }
+    }
+    if (t.accumulate) {
+#pragma GCC unroll 6
+        for (int i = 0; i < Rows; ++i) {
+            lo[i] = _mm256_add_ps(lo[i], _mm256_loadu_ps(c + i * ldc));
+            hi[i] = _mm256_add_ps(hi[i], _mm256_loadu_ps(c + i * ldc + 8));
         }
     }
 #pragma GCC unroll 6
@@ -53,12 +63,13 @@ void tile_rows(const TileArgs& t) {
 
 using TileFn = void (*)(const TileArgs&);
 template <int... R>
-constexpr TileFn pick(int rows, std::integer_sequence<int, R...>) {
-    constexpr TileFn table[] = {tile_rows<R + 1>...};
-    return table[rows - 1];
+TileFn pick(const TileArgs& t, std::integer_sequence<int, R...>) {
+    static constexpr TileFn packed[] = {tile_rows<R + 1, false>...};
+    static constexpr TileFn indirect[] = {tile_rows<R + 1, true>...};
+    return (t.b_offsets ? indirect : packed)[t.rows - 1];
 }
 
-void tile(const TileArgs& t) { pick(t.rows, std::make_integer_sequence<int, kMr>{})(t); }
+void tile(const TileArgs& t) { pick(t, std::make_integer_sequence<int, kMr>{})(t); }
 
 float hsum(__m256 v) {
     __m128 s = _mm_add_ps(_mm256_castps256_ps128(v), _mm256_extractf128_ps(v, 1));

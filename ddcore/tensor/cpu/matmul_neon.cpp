@@ -11,7 +11,8 @@ namespace {
 
 constexpr int kMr = 8, kNr = 12;
 
-template <int Rows>
+// Indirect: B rows through t.b_offsets; a template flag so the k loop has no branch.
+template <int Rows, bool Indirect>
 void tile_rows(const TileArgs& t) {
     float* const c = t.c;
     const int64_t ldc = t.ldc;
@@ -39,7 +40,7 @@ void tile_rows(const TileArgs& t) {
     const float* a = t.a;
     const int64_t* off = t.b_offsets;
     for (int64_t k = 0; k < t.kc; ++k, a += kMr) {
-        const float* b = t.b + (off ? off[k] : k * kNr);
+        const float* b = t.b + (Indirect ? off[k] : k * kNr);
         const float32x4_t b0 = vld1q_f32(b), b1 = vld1q_f32(b + 4), b2 = vld1q_f32(b + 8);
 #pragma GCC unroll 8
         for (int i = 0; i < Rows; ++i) {
@@ -58,12 +59,13 @@ void tile_rows(const TileArgs& t) {
 
 using TileFn = void (*)(const TileArgs&);
 template <int... R>
-constexpr TileFn pick(int rows, std::integer_sequence<int, R...>) {
-    constexpr TileFn table[] = {tile_rows<R + 1>...};
-    return table[rows - 1];
+TileFn pick(const TileArgs& t, std::integer_sequence<int, R...>) {
+    static constexpr TileFn packed[] = {tile_rows<R + 1, false>...};
+    static constexpr TileFn indirect[] = {tile_rows<R + 1, true>...};
+    return (t.b_offsets ? indirect : packed)[t.rows - 1];
 }
 
-void tile(const TileArgs& t) { pick(t.rows, std::make_integer_sequence<int, kMr>{})(t); }
+void tile(const TileArgs& t) { pick(t, std::make_integer_sequence<int, kMr>{})(t); }
 
 float dot(const float* a, const float* b, int64_t n) {
     float32x4_t s0 = vdupq_n_f32(0.0f), s1 = s0, s2 = s0, s3 = s0;

@@ -1,0 +1,171 @@
+// dd-parity FIXTURE_DIR: runs the network on a golden fixture (tensors produced by the upstream
+// PyTorch code) and compares every intermediate and output it names, as a table.
+// Exit 0 when every compared tensor is within tolerance, 1 otherwise, 2 on usage errors.
+#include <unistd.h>
+
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <fstream>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "convert.h"
+#include "model/cam_enc.h"
+#include "model/network.h"
+#include "tensor/backend.h"
+#include "tensor/error.h"
+#include "tensor/gguf.h"
+#include "tensor/safetensors.h"
+
+using namespace dd;
+
+namespace {
+
+struct Options {
+    std::string fixture, gguf;
+    int threads = 0;
+    double tol = 1e-4;
+    bool verbose = false;
+};
+
+void usage() {
+    std::puts("usage: dd-parity FIXTURE_DIR [--gguf MODEL.gguf] [--threads N] [--tol 1e-4] [--verbose]\n"
+              "Runs the network on FIXTURE_DIR/inputs.safetensors and compares with expected.safetensors.\n"
+              "Without --gguf, FIXTURE_DIR/model.safetensors (+ config.json) is converted to F32 first.\n"
+              "Error measure per tensor: max|ours - expected| / max|expected| (scale-aware relative).");
+}
+
+void copy_into(Tensor* t, const std::vector<float>& v, const char* what) {
+    if (int64_t(v.size()) != t->nelements())
+        fail("%s: %zu values, the network expects %lld", what, v.size(), (long long)t->nelements());
+    std::memcpy(t->data, v.data(), v.size() * sizeof(float));
+}
+
+struct Row { std::string name; std::string shape; double abs_err, rel_err; bool ok; };
+
+int run(const Options& o) {
+    const std::string dir = o.fixture;
+    nlohmann::json cfg;
+    {
+        std::ifstream f(dir + "/config.json");
+        if (!f) fail("%s/config.json: cannot open", dir.c_str());
+        cfg = nlohmann::json::parse(f);
+    }
+    const auto& rt = cfg.at("runtime");
+    ClipShape clip;
+    clip.T = rt.at("T_frames").get<int>();
+    clip.V = rt.at("V_views").get<int>();
+    clip.H = rt.at("H").get<int>();
+    clip.W = rt.at("W").get<int>();
+
+    std::string gguf_path = o.gguf;
+    if (gguf_path.empty()) {
+        gguf_path = strfmt("/tmp/dd-parity-%d.gguf", int(getpid()));
+        ConvertOptions co;
+        co.input = dir + "/model.safetensors";
+        co.config = dir + "/config.json";
+        co.out = gguf_path;
+        co.log = nullptr;
+        convert_model(co);
+    }
+    auto model = GgufFile::open(gguf_path);
+    if (o.gguf.empty()) unlink(gguf_path.c_str());  // the mapping stays valid
+    const HParams hp = read_hparams(*model);
+
+    auto inputs = SafetensorsFile::open(dir + "/inputs.safetensors");
+    auto expected = SafetensorsFile::open(dir + "/expected.safetensors");
+
+    Graph g;
+    NetworkInputs in = make_network_inputs(g, hp, clip);
+    copy_into(in.images, inputs->to_floats("image"), "inputs image");
+    std::vector<float> pose;
+    if (in.pose) {
+        pose = pose_encoding(inputs->to_floats("extrinsics_w2c"), inputs->to_floats("intrinsics"), clip.S(), clip.H,
+                             clip.W);
+        copy_into(in.pose, pose, "pose encoding");
+    }
+    if (in.sp_depth) copy_into(in.sp_depth, expected->to_floats("prompt.packed_sparse_depth"), "prompt");
+
+    GraphWeights weights(g, *model);
+    NetworkOptions nopt;
+    nopt.intermediates = true;
+    NetworkOutputs net = build_network(weights, hp, in, clip, nopt);
+    for (auto& [name, t] : net.named)
+        if (expected->find(name)) g.output(t);
+    auto backend = make_backend("cpu", o.threads);
+    backend->compute(g);
+
+    std::vector<Row> rows;
+    auto compare = [&](const std::string& name, const std::vector<float>& ours) {
+        const std::vector<float> ref = expected->to_floats(name);
+        Row r{name, expected->get(name).shape_str(), 0, 0, false};
+        if (ref.size() != ours.size()) {
+            r.rel_err = INFINITY;
+        } else {
+            double num = 0, den = 1e-30;
+            bool finite = true;
+            for (size_t i = 0; i < ref.size(); ++i) {
+                finite = finite && std::isfinite(ours[i]);
+                num = std::fmax(num, std::fabs(double(ours[i]) - ref[i]));
+                den = std::fmax(den, std::fabs(double(ref[i])));
+            }
+            r.abs_err = num;
+            r.rel_err = finite ? num / den : INFINITY;
+        }
+        r.ok = r.rel_err <= o.tol;
+        rows.push_back(r);
+    };
+    if (!pose.empty() && expected->find("cam_enc.pose_encoding")) compare("cam_enc.pose_encoding", pose);
+    for (const SafetensorsTensor& e : expected->tensors()) {
+        auto it = net.named.find(e.name);
+        if (it == net.named.end()) continue;
+        std::vector<float> ours(size_t(it->second->nelements()));
+        backend->read(it->second, ours.data());
+        compare(e.name, ours);
+    }
+    int failed = 0;
+    std::printf("| tensor | shape | max abs err | rel err | |\n|---|---|---:|---:|---|\n");
+    for (const Row& r : rows) {
+        failed += !r.ok;
+        if (o.verbose || !r.ok || true)
+            std::printf("| %s | %s | %.3g | %.3g | %s |\n", r.name.c_str(), r.shape.c_str(), r.abs_err, r.rel_err,
+                        r.ok ? "ok" : "FAIL");
+    }
+    std::printf("\n%s: %zu tensors compared, %d over tolerance %.1g; activation arena %.1f MB (%.1f MB without reuse)\n",
+                dir.c_str(), rows.size(), failed, o.tol, backend->peak_bytes() / 1e6, backend->naive_bytes() / 1e6);
+    return failed ? 1 : 0;
+}
+
+} // namespace
+
+int main(int argc, char** argv) {
+    Options o;
+    for (int i = 1; i < argc; ++i) {
+        const std::string a = argv[i];
+        auto value = [&]() -> std::string {
+            if (i + 1 >= argc) {
+                std::fprintf(stderr, "dd-parity: %s needs a value\n", a.c_str());
+                std::exit(2);
+            }
+            return argv[++i];
+        };
+        if (a == "--help" || a == "-h") { usage(); return 0; }
+        if (a == "--gguf") o.gguf = value();
+        else if (a == "--threads") o.threads = std::atoi(value().c_str());
+        else if (a == "--tol") o.tol = std::atof(value().c_str());
+        else if (a == "--verbose") o.verbose = true;
+        else if (!a.empty() && a[0] == '-') { std::fprintf(stderr, "dd-parity: unknown option '%s'\n", a.c_str()); return 2; }
+        else o.fixture = a;
+    }
+    if (o.fixture.empty()) { usage(); return 2; }
+    try {
+        return run(o);
+    } catch (const std::exception& e) {
+        std::fprintf(stderr, "dd-parity: %s\n", e.what());
+        return 1;
+    }
+}
