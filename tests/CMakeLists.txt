@@ -18,3 +18,27 @@ foreach(src ${DD_TEST_SOURCES})
   set_tests_properties(${name} PROPERTIES ENVIRONMENT
     "DD_TEST_DATA=${CMAKE_CURRENT_SOURCE_DIR}/data;DD_BIN_DIR=${CMAKE_BINARY_DIR}/bin;DD_BUILD_DIR=${CMAKE_BINARY_DIR}")
 endforeach()
+
+# The fixture checkpoints converted by dd-convert at build time: the small GGUFs the tests (and
+# the demo) load. The tests depend on them, so `cmake --build` keeps them current.
+if(TARGET dd-convert)
+  set(DD_TEST_GGUF_DIR ${CMAKE_BINARY_DIR}/gguf)
+  set(DD_TEST_GGUFS)
+  foreach(fx drivingdepth-tiny da3-nested-tiny)
+    set(out ${DD_TEST_GGUF_DIR}/${fx}-f32.gguf)
+    set(src ${CMAKE_CURRENT_SOURCE_DIR}/data/${fx})
+    add_custom_command(
+      OUTPUT ${out}
+      COMMAND ${CMAKE_COMMAND} -E make_directory ${DD_TEST_GGUF_DIR}
+      COMMAND dd-convert ${src}/model.safetensors --config ${src}/config.json --out ${out} --type f32 --quiet
+      DEPENDS dd-convert ${src}/model.safetensors ${src}/config.json
+      COMMENT "dd-convert ${fx} -> ${out}"
+      VERBATIM)
+    list(APPEND DD_TEST_GGUFS ${out})
+  endforeach()
+  add_custom_target(dd_test_gguf ALL DEPENDS ${DD_TEST_GGUFS})
+  foreach(src ${DD_TEST_SOURCES})
+    get_filename_component(name ${src} NAME_WE)
+    add_dependencies(${name} dd_test_gguf)
+  endforeach()
+endif()

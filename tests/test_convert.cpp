@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
+#include <functional>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
@@ -256,13 +257,14 @@ TEST_CASE("convert: broken checkpoints fail with exact messages and leave no out
         nlohmann::json j;
         std::ifstream(cfg) >> j;
         for (auto& e : j["effective_constructor_args"].items())
-            if (e.key().rfind("anyview.net.pretrained", 0) == 0) e.value()["embed_dim"] = 48;
+            if (e.key().rfind("anyview.net.pretrained", 0) == 0) e.value()["mlp_ratio"] = 2;
         const std::string c = dir.file("c.json");
         std::ofstream(c) << j.dump();
         const std::string model = fixture("drivingdepth-tiny", "model.safetensors");
         expect_error(model,
-                     strfmt("%s: tensor 'da3.backbone.pretrained.cls_token' has shape (1, 1, 24), but the "
-                            "hyper-parameters give (1, 1, 48) (drivingdepth.anyview.embed_dim = 48; from %s)",
+                     strfmt("%s: tensor 'da3.backbone.pretrained.blocks.0.mlp.w12.weight' has shape (128, 24), but "
+                            "the hyper-parameters give (64, 24) (drivingdepth.anyview.embed_dim = 24, "
+                            "drivingdepth.anyview.ffn_hidden = 32; from %s)",
                             model.c_str(), c.c_str()),
                      c);
     }
@@ -346,10 +348,10 @@ TEST_CASE("convert: 'model.' prefixed keys and --merge (the last file wins)") {
     auto g = GgufFile::open(dir.file("merged.gguf"));
     CHECK(gguf_floats(g->tensor("anyview.cls_token")) == cls);
     CHECK(g->get_str("drivingdepth.source_sha256") == sha256_file(a) + "," + sha256_file(b));
-    auto whole = GgufFile::open(dir.file("alone.gguf"));
+    auto plain = GgufFile::open(dir.file("alone.gguf"));
     const GgufTensor& x = g->tensor("adapter.xview.attn.kv_proj.weight");
     CHECK(gguf_floats(x) == src->to_floats("da3.backbone.pretrained.cross_attn_blocks_v2.1.attn.kv_proj.weight"));
-    CHECK(gguf_floats(g->tensor("metric.blk.2.mlp.fc1.weight")) == gguf_floats(whole->tensor("metric.blk.2.mlp.fc1.weight")));
+    CHECK(gguf_floats(g->tensor("metric.blk.2.mlp.fc1.weight")) == gguf_floats(plain->tensor("metric.blk.2.mlp.fc1.weight")));
 
     // Within one file, "model.x" and "x" are the same parameter: refused.
     std::vector<StEntry> clash = entries_of(*src);
@@ -444,8 +446,10 @@ TEST_CASE("convert: --random writes every real shape with finite, deterministic 
         CAPTURE(t.name);
         const GgufTensor& u = g->tensor(t.name);
         CHECK(std::vector<int64_t>(u.ne, u.ne + u.n_dims) == std::vector<int64_t>(t.ne, t.ne + t.n_dims));
-        for (float x : gguf_floats(u))
-            if (!std::isfinite(x) || std::fabs(x) > 0.05f + (x == 1.0f)) FAIL("value " << x << " out of range");
+        for (float x : gguf_floats(u)) {
+            const bool constant = x == 1.0f || x == 0.5f || x == 0.1f;  // norm weight, alpha, layer scale
+            if (!std::isfinite(x) || (std::fabs(x) > 0.035f && !constant)) FAIL("value " << x << " out of range");
+        }
     }
     for (float x : gguf_floats(g->tensor("anyview.blk.0.norm1.weight"))) CHECK(x == 1.0f);
     for (float x : gguf_floats(g->tensor("anyview.blk.0.ls1.gamma"))) CHECK(x == doctest::Approx(0.1));
@@ -482,12 +486,12 @@ TEST_CASE("cli: dd-convert and dd-quantize exit codes, messages and outputs") {
     CHECK(!exists(dir.file("p.gguf")));
 
     const std::string f32 = dir.file("f32.gguf");
-    Run c = run(conv + " " + model + " --out " + f32 + " --keep 'metric.*=f16' --quiet");
+    Run c = run(conv + " " + model + " --out " + f32 + " --keep 'cam_enc.*=f16' --quiet");
     CHECK(c.rc == 0);
     CHECK(c.out.empty());
     auto g = GgufFile::open(f32);
-    CHECK(g->tensor("metric.blk.0.attn.qkv.weight").type == DType::F16);
-    CHECK(g->tensor("metric.blk.0.norm1.weight").type == DType::F16);  // --keep beats the f32 rules
+    CHECK(g->tensor("cam_enc.trunk.0.mlp.fc2.weight").type == DType::F16);
+    CHECK(g->tensor("cam_enc.trunk.0.norm1.weight").type == DType::F16);  // --keep beats the f32 rules
     CHECK(g->tensor("anyview.blk.0.attn.qkv.weight").type == DType::F32);
 
     const std::string q = dir.file("q.gguf");
@@ -496,8 +500,9 @@ TEST_CASE("cli: dd-convert and dd-quantize exit codes, messages and outputs") {
     CHECK(rq.out.find("q8_0") != std::string::npos);
     auto h = GgufFile::open(q);
     CHECK(h->tensor("anyview.blk.0.mlp.w3.weight").type == DType::Q8_0);
-    CHECK(h->tensor("metric.blk.0.mlp.fc1.weight").type == DType::Q8_0);  // the f16 source re-typed by the rules
-    CHECK(h->tensor("metric.blk.0.norm1.weight").type == DType::F32);
+    CHECK(h->tensor("cam_enc.trunk.0.mlp.fc2.weight").type == DType::Q8_0);  // the f16 source re-typed by the rules
+    CHECK(h->tensor("cam_enc.trunk.0.norm1.weight").type == DType::F32);
+    CHECK(h->tensor("metric.blk.0.mlp.fc1.weight").type == DType::F16);  // rows of 36: no whole q8_0 block
 
     Run bad = run(quant + " " + q + " " + dir.file("q4.gguf") + " q4_0");
     CHECK(bad.rc == 1);

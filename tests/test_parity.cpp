@@ -38,7 +38,7 @@ void check_fixture(const char* name, const char* expect_count) {
 
 TEST_CASE("drivingdepth-tiny: every intermediate matches upstream") { check_fixture("drivingdepth-tiny", "46"); }
 
-TEST_CASE("da3-nested-tiny: the shared DA3 path matches the official code") { check_fixture("da3-nested-tiny", "17"); }
+TEST_CASE("da3-nested-tiny: the official DA3 nested pipeline (camera decoder, metric scaling, LSQ, sky cap) matches") { check_fixture("da3-nested-tiny", "31"); }
 
 TEST_CASE("dd-parity reports a missing fixture as an error") {
     int status = 0;

@@ -67,7 +67,7 @@ void vit(std::vector<TensorSpec>& out, const std::string& prefix, const std::str
     Builder b{out, prefix};
     const int64_t e = v.embed_dim;
     const std::string oe = kv(sec, "embed_dim", e);
-    const std::string oh = oe + ", ffn_hidden = " + std::to_string(v.ffn_hidden);
+    const std::string oh = oe + ", " + kv(sec, "ffn_hidden", v.ffn_hidden);
     b.add("cls_token", {1, 1, e}, TensorKind::Embedding, oe);
     if (v.alt_start >= 0)  // the learned camera token exists only with alternating attention
         b.add("camera_token", {1, 2, e}, TensorKind::Embedding, oe + ", " + kv(sec, "alt_start", v.alt_start));
@@ -80,8 +80,8 @@ void vit(std::vector<TensorSpec>& out, const std::string& prefix, const std::str
         b.norm(blk + "norm1", e, od);
         b.linear(blk + "attn.qkv", 3 * e, e, od);
         if (v.qknorm_start >= 0 && i >= v.qknorm_start) {
-            const std::string oq = kv(sec, "embed_dim", e) + " / heads = " + std::to_string(v.heads) + ", " +
-                                   kv(sec, "qknorm_start", v.qknorm_start);
+            const std::string oq =
+                oe + ", " + kv(sec, "heads", v.heads) + ", " + kv(sec, "qknorm_start", v.qknorm_start);
             b.norm(blk + "attn.q_norm", v.head_dim(), oq);
             b.norm(blk + "attn.k_norm", v.head_dim(), oq);
         }
@@ -99,8 +99,8 @@ void adapter(std::vector<TensorSpec>& out, const HParams& hp) {
     const VitParams& v = hp.anyview;
     const int64_t e = v.embed_dim, hd = v.head_dim();
     const std::string oe = kv("anyview", "embed_dim", e);
-    const std::string oh = oe + ", ffn_hidden = " + std::to_string(v.ffn_hidden);
-    const std::string oq = oe + " / heads = " + std::to_string(v.heads);
+    const std::string oh = oe + ", " + kv("anyview", "ffn_hidden", v.ffn_hidden);
+    const std::string oq = oe + ", " + kv("anyview", "heads", v.heads);
     // cross_attn_blocks_v2.0: image tokens (query) attend to [camera token, depth tokens]
     const std::string x0 = "cross_attn_blocks_v2.0.";
     b.norm(x0 + "norm1", e, oe);
@@ -198,7 +198,7 @@ void cam_enc(std::vector<TensorSpec>& out, const CamEncParams& c) {
         b.linear(t + "attn.proj", e, e, od);
         b.scale(t + "ls1", e, od);
         b.norm(t + "norm2", e, od);
-        const std::string om = oe + ", mlp_hidden = " + std::to_string(c.mlp_hidden);
+        const std::string om = oe + ", " + kv("cam_enc", "mlp_hidden", c.mlp_hidden);
         b.linear(t + "mlp.fc1", c.mlp_hidden, e, om);
         b.linear(t + "mlp.fc2", e, c.mlp_hidden, om);
         b.scale(t + "ls2", e, od);

@@ -1,6 +1,7 @@
 #include "network.h"
 
 #include "adapter.h"
+#include "cam_dec.h"
 #include "cam_enc.h"
 #include "dpt.h"
 #include "tensor/error.h"
@@ -45,7 +46,11 @@ NetworkOutputs build_network(GraphWeights& w, const HParams& hp, const NetworkIn
         name("anyview.feat." + std::to_string(k), vo.feats[k]);
         name("anyview.cam_feat." + std::to_string(k), vo.cam_feats[k]);
     }
-    out.cam_feat_last = vo.cam_feats.back();
+    if (opt.camera_decoder) {
+        if (!hp.cam_dec.present) fail("the model has no camera decoder (DA3 nested mode needs one)");
+        out.cam_pose = cam_dec_forward(Module(w, "cam_dec."), vo.cam_feats.back());
+        name("cam_dec.pose_enc", out.cam_pose);
+    }
     head_in.feats = vo.feats;
     DualDptOutputs prior = dualdpt_forward(Module(w, "anyview_head."), hp.anyview_head, head_in);
     out.prior_depth = prior.depth;
@@ -92,6 +97,7 @@ NetworkOutputs build_network(GraphWeights& w, const HParams& hp, const NetworkIn
         out.metric_depth = md.depth;
         name("metric.sky", md.sky);
         name("metric.depth", md.depth);
+        name("metric.raw_depth", md.depth);  // the official fixture's name for it
     }
     return out;
 }

@@ -24,6 +24,7 @@ struct NetworkInputs {
 
 struct NetworkOptions {
     bool metric_depth = false;  // also compute the metric branch's depth (DD needs only sky)
+    bool camera_decoder = false;// run the official camera decoder (DA3 nested mode)
     bool intermediates = false; // name every intermediate in NetworkOutputs::named (parity tests)
 };
 
@@ -34,7 +35,7 @@ struct NetworkOutputs {
     Tensor* pix_conf = nullptr;     // (W, H, 1, S) C
     Tensor* sky = nullptr;          // (W, H, 1, S) metric sky map (ReLU)
     Tensor* metric_depth = nullptr; // (W, H, 1, S) when asked
-    Tensor* cam_feat_last = nullptr;// (2D, 1, S) last out-layer camera token (DA3 camera decoder)
+    Tensor* cam_pose = nullptr;     // (9, S) CameraDec pose encodings (DA3 mode)
     std::map<std::string, Tensor*> named;  // fixture names → tensors (intermediates option)
 };
 

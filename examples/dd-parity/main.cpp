@@ -16,6 +16,7 @@
 #include "convert.h"
 #include "model/cam_enc.h"
 #include "model/network.h"
+#include "pipeline/da3_nested.h"
 #include "tensor/backend.h"
 #include "tensor/error.h"
 #include "tensor/gguf.h"
@@ -93,6 +94,7 @@ int run(const Options& o) {
     GraphWeights weights(g, *model);
     NetworkOptions nopt;
     nopt.intermediates = true;
+    nopt.camera_decoder = hp.cam_dec.present && expected->find("cam_dec.pose_enc");
     NetworkOutputs net = build_network(weights, hp, in, clip, nopt);
     for (auto& [name, t] : net.named)
         if (expected->find(name)) g.output(t);
@@ -126,6 +128,40 @@ int run(const Options& o) {
         std::vector<float> ours(size_t(it->second->nelements()));
         backend->read(it->second, ours.data());
         compare(e.name, ours);
+    }
+    // Official DA3 nested post-processing (fixtures of the official code).
+    auto read_all = [&](Tensor* t) {
+        std::vector<float> v(size_t(t->nelements()));
+        backend->read(t, v.data());
+        return v;
+    };
+    if (net.cam_pose && expected->find("align.scale_factor")) {
+        const auto depth = read_all(net.prior_depth), conf = read_all(net.prior_conf);
+        const auto metric = read_all(net.metric_depth), sky = read_all(net.sky), pose = read_all(net.cam_pose);
+        Da3NestedInputs di;
+        di.S = clip.S();
+        di.H = clip.H;
+        di.W = clip.W;
+        di.prior_depth = depth.data();
+        di.prior_conf = conf.data();
+        di.metric_depth = metric.data();
+        di.sky = sky.data();
+        di.cam_pose = pose.data();
+        di.sky_threshold = hp.pre.sky_threshold;
+        const Da3NestedResult r = da3_nested_postprocess(di);
+        auto bytes = [](const std::vector<unsigned char>& m) { return std::vector<float>(m.begin(), m.end()); };
+        compare("anyview.pred_extrinsics", r.pred_extrinsics);
+        compare("anyview.pred_intrinsics", r.intrinsics);
+        compare("metric.depth_scaled", r.metric_depth_scaled);
+        compare("align.median_conf", {r.median_conf});
+        compare("align.mask", bytes(r.align_mask));
+        compare("align.scale_factor", {r.scale});
+        compare("nested.sky_max_depth", {r.sky_fill});
+        compare("output.depth", r.depth);
+        compare("output.depth_conf", r.depth_conf);
+        compare("output.extrinsics", r.extrinsics);
+        compare("output.intrinsics", r.intrinsics);
+        compare("output.scale_factor", {r.scale});
     }
     int failed = 0;
     std::printf("| tensor | shape | max abs err | rel err | |\n|---|---|---:|---:|---|\n");

@@ -2,6 +2,9 @@
 //   g++ -O2 -fopenmp -std=c++17 -Iddcore examples/gemm-timing/gemm_timing.cpp build-mm/libddcore.a -o build-mm/gemm_timing
 //   build-mm/gemm_timing matmul M K N [isa threads reps [mc kc nc]]
 //   build-mm/gemm_timing conv batch cin cout h w k stride pad [isa threads reps]
+#include <time.h>
+
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -23,15 +26,26 @@ static cpu::Isa parse_isa(const char* s) {
     return cpu::best_isa();
 }
 
+static double cpu_now() {
+    timespec ts;
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+    return double(ts.tv_sec) + 1e-9 * double(ts.tv_nsec);
+}
+
+// Best wall time, and best CPU time over all threads: on a machine shared with other jobs the
+// second still tells how fast the code runs while it has a core.
+static double g_best_cpu = 0;
 template <class F>
 static double best_seconds(int reps, F&& f) {
     f();  // warm-up: page faults, caches
-    double best = 1e30;
+    double best = 1e30, best_cpu = 1e30;
     for (int r = 0; r < reps; ++r) {
-        const double t0 = now();
+        const double t0 = now(), c0 = cpu_now();
         f();
         best = std::min(best, now() - t0);
+        best_cpu = std::min(best_cpu, cpu_now() - c0);
     }
+    g_best_cpu = best_cpu;
     return best;
 }
 
@@ -52,9 +66,10 @@ int main(int argc, char** argv) {
         const double s = best_seconds(reps, [&] {
             cpu::matmul(M, N, K, x.data(), K, w.data(), DType::F32, b.data(), y.data(), N);
         });
-        std::printf("matmul M %lld K %lld N %lld %s %d threads: %.3f s, %.1f GFLOP/s\n",
+        std::printf("matmul M %lld K %lld N %lld %s %d threads: %.3f s, %.1f GFLOP/s wall, "
+                    "%.1f GFLOP/s per busy core\n",
                     (long long)M, (long long)K, (long long)N, cpu::isa_name(cpu::active_isa()),
-                    cpu::threads(), s, 2.0 * M * N * K / s * 1e-9);
+                    cpu::threads(), s, 2.0 * M * N * K / s * 1e-9, 2.0 * M * N * K / g_best_cpu * 1e-9);
     } else {
         cpu::Conv2dShape c{arg(2, 1), arg(3, 128), arg(5, 280), arg(6, 504), arg(4, 32),
                            arg(7, 3), arg(7, 3), arg(8, 1), arg(8, 1), arg(9, 1), arg(9, 1)};
@@ -65,11 +80,12 @@ int main(int argc, char** argv) {
             cpu::conv2d(c, in.data(), w.data(), DType::F32, b.data(), out.data());
         });
         const double flop = 2.0 * c.batch * c.cout * c.out_h() * c.out_w() * c.cin * c.kh * c.kw;
-        std::printf("conv %lldx%lld s%lld p%lld %lld->%lld at %lldx%lld x%lld %s %d threads: %.3f s, %.1f GFLOP/s\n",
+        std::printf("conv %lldx%lld s%lld p%lld %lld->%lld at %lldx%lld x%lld %s %d threads: %.3f s, "
+                    "%.1f GFLOP/s wall, %.1f GFLOP/s per busy core\n",
                     (long long)c.kh, (long long)c.kw, (long long)c.stride_h, (long long)c.pad_h,
                     (long long)c.cin, (long long)c.cout, (long long)c.h, (long long)c.w,
                     (long long)c.batch, cpu::isa_name(cpu::active_isa()), cpu::threads(), s,
-                    flop / s * 1e-9);
+                    flop / s * 1e-9, flop / g_best_cpu * 1e-9);
     }
     return 0;
 }
