@@ -29,11 +29,11 @@ inline std::string json_shape(const std::vector<int64_t>& s) {
 
 // A file from a literal header and data section.
 inline std::vector<uint8_t> raw_safetensors(const std::string& header, const std::vector<uint8_t>& data) {
-    std::vector<uint8_t> f(8);
-    uint64_t n = header.size();
+    std::vector<uint8_t> f(8 + header.size() + data.size());
+    const uint64_t n = header.size();
     std::memcpy(f.data(), &n, 8);
-    f.insert(f.end(), header.begin(), header.end());
-    f.insert(f.end(), data.begin(), data.end());
+    std::memcpy(f.data() + 8, header.data(), header.size());
+    if (!data.empty()) std::memcpy(f.data() + 8 + header.size(), data.data(), data.size());
     return f;
 }
 

@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "tensor/cpu/attention_impl.h"
 #include "tensor/cpu/kernels.h"
 #include "tensor/cpu/vexp.h"
 #include "tensor/error.h"
@@ -25,11 +26,13 @@ std::vector<Isa> available_isas() {
     return v;
 }
 
-// Restores the process-wide ISA and thread count when a test ends, pass or fail.
+// Restores the process-wide ISA, thread count and K/V pack budget when a test ends.
 struct KernelState {
+    size_t budget = attn::set_pack_budget(size_t(32) << 20);
     ~KernelState() {
         set_isa(best_isa());
         set_threads(0);
+        attn::set_pack_budget(budget);
     }
 };
 
@@ -166,6 +169,7 @@ std::vector<Case> cases() {
     v.push_back(Case("odd dim 7", 1, 2, 33, 65, 7));
     v.push_back(Case("logits ~ +-80", 1, 2, 70, 150, 64).with_fused().with_q_gain(240.0f));
     v.push_back(Case("longer sequence", 1, 1, 300, 1000, 64).with_fused());
+    v.push_back(Case("fused q and kv buffers, lq != lk", 2, 3, 200, 150, 64).with_fused());
     // Grouped like the adapter's constrained attention: 12 kv images, each query image sees 6 of
     // them in a ragged order (one table repeats an image: the concatenation simply has it twice).
     Case g = Case("grouped kv, 12 images x 6 groups", 12, 2, 29, 37, 64).with_fused().with_out_pad(3);
@@ -179,6 +183,11 @@ std::vector<Case> cases() {
         g.groups.insert(g.groups.end(), imgs.begin(), imgs.begin() + 6);
     }
     v.push_back(g);
+    // Only kv images 1, 3 and 4 of 5 are used: packing must map them, not assume all.
+    Case g2 = Case("grouped kv, sparse table", 3, 2, 100, 40, 64).with_fused();
+    g2.kv_batch = 5;
+    g2.groups = {4, 1, 3, 1, 1, 4, 3, 4, 1};
+    v.push_back(g2);
     Case g1("grouped kv, lk 1 per group", 4, 1, 5, 1, 12);
     g1.kv_batch = 3;
     g1.groups = {2, 0, 1, 1, 0, 2, 0, 0, 0, 2, 2, 1};
@@ -195,16 +204,22 @@ TEST_CASE("attention matches a double-precision reference on every SIMD path") {
         set_isa(isa);
         for (int nt : {1, 2}) {
             set_threads(nt);
-            uint32_t seed = 1;
-            for (const Case& c : cs) {
-                Buffers B = make(c, seed++);
-                attention(B.a);
-                const double err = max_rel_error(c, B);
-                // Logits near +-80 carry fp32 rounding of the scores (~80 * 2^-24 * sqrt(dim))
-                // into the exponent, so they cannot be held to the plain tolerance.
-                const double tol = c.q_gain > 1.0f ? 2e-4 : 1e-5;
-                INFO(std::string(isa_name(isa)), " threads ", nt, ": ", std::string(c.name), " err ", err);
-                CHECK(err <= tol);
+            // The default budget packs strided K/V several heads at a time; 1 byte forces one
+            // head per round.
+            for (size_t budget : {size_t(32) << 20, size_t(1)}) {
+                attn::set_pack_budget(budget);
+                uint32_t seed = 1;
+                for (const Case& c : cs) {
+                    Buffers B = make(c, seed++);
+                    attention(B.a);
+                    const double err = max_rel_error(c, B);
+                    // Logits near +-80 carry fp32 rounding of the scores (~80 * 2^-24 *
+                    // sqrt(dim)) into the exponent, so they cannot meet the plain tolerance.
+                    const double tol = c.q_gain > 1.0f ? 2e-4 : 1e-5;
+                    INFO(std::string(isa_name(isa)), " threads ", nt, " budget ", budget, ": ",
+                         std::string(c.name), " err ", err);
+                    CHECK(err <= tol);
+                }
             }
         }
     }

@@ -288,9 +288,15 @@ TEST_CASE("convert: broken checkpoints fail with exact messages and leave no out
                             "'da3.backbone.pretrained.cross_attn_blocks_v2.0.attn.k_norm.bias', "
                             "'da3.backbone.pretrained.cross_attn_blocks_v2.0.attn.k_norm.weight', "
                             "'da3.backbone.pretrained.cross_attn_blocks_v2.0.attn.kv.bias', ... (wrong --config or "
-                            "--preset?)",
+                            "--preset? --allow-unexpected skips them)",
                             model.c_str(), da3cfg.c_str()),
                      da3cfg);
+        ConvertOptions o = options(model, da3cfg, out);
+        o.allow_unexpected = true;
+        ConvertReport r = convert_quiet(o);
+        CHECK(r.skipped_unexpected == 139);
+        CHECK(r.tensors == 465 - 10);  // and without the camera decoder, which this file lacks
+        CHECK(r.notes == std::vector<std::string>{"the checkpoint has no camera decoder: leaving it out"});
     }
     SUBCASE("a PyTorch pickle") {
         const std::string p = dir.file("nuscenes.pth");
@@ -413,7 +419,7 @@ TEST_CASE("convert: q8_0 output types, and dd-quantize gives the same bytes from
     rq.out = dir.file("q4.gguf");
     rq.type = DType::Q4_0;
     CHECK_THROWS_WITH(requantize_model(rq), (dir.file("q8.gguf") +
-                                             ": tensor 'anyview.blk.0.mlp.w12.weight' is already q8_0; dd-quantize "
+                                             ": tensor 'anyview.blk.0.mlp.w3.weight' is already q8_0; dd-quantize "
                                              "needs F32, F16 or BF16 tensors (quantizing twice loses precision): "
                                              "convert from the checkpoint instead")
                                                 .c_str());

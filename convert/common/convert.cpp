@@ -102,7 +102,7 @@ std::string examples(const std::vector<std::string>& v) {
 
 // Every expected tensor present with its exact shape and a float dtype; nothing unexpected.
 void check_against(const std::vector<TensorSpec>& specs, const Checkpoint& ck, const std::string& hp_source,
-                   ConvertReport& r) {
+                   bool allow_unexpected, FILE* log, ConvertReport& r) {
     std::vector<std::string> missing;
     std::string first_missing_origin;
     std::set<std::string> expected;
@@ -134,8 +134,15 @@ void check_against(const std::vector<TensorSpec>& specs, const Checkpoint& ck, c
         if (map_upstream_name(e.first).status == NameStatus::Skipped) r.skipped_official++;
         else unexpected.push_back(e.second.t->name);
     }
+    if (!unexpected.empty() && allow_unexpected) {
+        r.skipped_unexpected = unexpected.size();
+        for (const std::string& n : unexpected)
+            if (log) std::fprintf(log, "skipping unexpected tensor '%s' (--allow-unexpected)\n", n.c_str());
+        return;
+    }
     if (!unexpected.empty())
-        fail("%s: %zu tensor%s not part of the model described by %s: %s (wrong --config or --preset?)", main.c_str(),
+        fail("%s: %zu tensor%s not part of the model described by %s: %s (wrong --config or --preset? "
+             "--allow-unexpected skips them)", main.c_str(),
              unexpected.size(), unexpected.size() == 1 ? " is" : "s are", hp_source.c_str(),
              examples(unexpected).c_str());
 }
@@ -143,7 +150,7 @@ void check_against(const std::vector<TensorSpec>& specs, const Checkpoint& ck, c
 } // namespace
 
 ConvertReport convert_model(const ConvertOptions& o) {
-    if (o.out.empty()) fail("no output file: pass --out OUT.gguf");
+    if (o.out.empty() && !o.dry_run) fail("no output file: pass --out OUT.gguf");
     if (!o.random && o.input.empty()) fail("no input checkpoint given");
     ConvertReport r;
     Resolved res = resolve_hparams(o);
@@ -161,7 +168,7 @@ ConvertReport convert_model(const ConvertOptions& o) {
     validate_hparams(hp, res.source);
     const std::vector<TensorSpec> specs = model_tensors(hp);
     if (ck) {
-        check_against(specs, *ck, res.source, r);
+        check_against(specs, *ck, res.source, o.allow_unexpected, o.log, r);
         r.supplied = ck->supplied();
         if (ck->files().size() > 1)
             for (size_t i = 0; i < ck->files().size(); i++)
@@ -174,7 +181,7 @@ ConvertReport convert_model(const ConvertOptions& o) {
     // Metadata: the hash covers every input, in order, so the file names its exact sources.
     hp.converter_version = kConverterVersion;
     hp.source_sha256.clear();
-    if (ck)
+    if (ck && !o.dry_run)
         for (const auto& f : ck->files()) {
             if (o.log) std::fprintf(o.log, "hashing %s\n", f->path().c_str());
             hp.source_sha256 += (hp.source_sha256.empty() ? "" : ",") + sha256_file(f->path());
@@ -204,7 +211,7 @@ ConvertReport convert_model(const ConvertOptions& o) {
         w.add_tensor(s.gguf, c.type, int(ne.size()), ne.data(), stream_tensor(c.type, ne, read, &progress, s.gguf));
         r.summary.add(c.type, c.reason, s.numel(), tensor_bytes(c.type, ne));
     }
-    w.write(o.out);
+    if (!o.dry_run) w.write(o.out);
     progress.finish();
     r.hp = hp;
     r.tensors = specs.size();

@@ -30,6 +30,8 @@ struct ConvertOptions {
     std::vector<KeepRule> keeps;
     bool random = false;              // full-size model of random values (needs config or preset)
     uint64_t seed = kDefaultRandomSeed;
+    bool allow_unexpected = false;    // skip (and list) tensors the model does not have, instead of failing
+    bool dry_run = false;             // check and plan only: the report's summary, no file
     FILE* log = stderr;               // notes, progress; nullptr: silent
 };
 
@@ -38,6 +40,7 @@ struct ConvertReport {
     std::string name;                 // general.name
     size_t tensors = 0;               // written
     size_t skipped_official = 0;      // gs_head / DualDPT aux tensors left out
+    size_t skipped_unexpected = 0;    // with allow_unexpected
     std::vector<size_t> supplied;     // per input file: tensors taken from it
     std::vector<std::string> notes;   // parts dropped or kept automatically, merges
     TypeSummary summary;

@@ -29,8 +29,10 @@ void usage(FILE* out) {
         "  --type TYPE        %s (default f32). Norms, biases, embeddings, 1-D and\n"
         "                     tiny tensors stay f32; rows that do not fill whole blocks (conv kernels) get f16\n"
         "  --keep PAT=TYPE    type for tensors whose GGUF name matches the glob PAT (repeatable; last wins)\n"
+        "  --allow-unexpected skip checkpoint tensors the model does not have (listed) instead of failing\n"
         "  --random           write random values of every real shape (benchmarks without weights)\n"
         "  --seed N           seed for --random (default %llu)\n"
+        "  --dry-run          check everything and print the per-type summary; write nothing\n"
         "  --quiet            no progress or notes on stderr\n"
         "  --help             this text\n"
         "\n"
@@ -42,6 +44,13 @@ void usage(FILE* out) {
             return s;
         }().c_str(),
         dd::output_type_list().c_str(), (unsigned long long)dd::kDefaultRandomSeed);
+}
+
+std::string skipped(const dd::ConvertReport& r) {
+    std::string s;
+    if (r.skipped_official) s += dd::strfmt("%zu official-only", r.skipped_official);
+    if (r.skipped_unexpected) s += dd::strfmt("%s%zu unexpected", s.empty() ? "" : ", ", r.skipped_unexpected);
+    return s.empty() ? s : " (" + s + " skipped)";
 }
 
 [[noreturn]] void usage_error(const std::string& msg) {
@@ -83,6 +92,10 @@ int main(int argc, char** argv) {
                 char* end = nullptr;
                 o.seed = std::strtoull(v.c_str(), &end, 10);
                 if (v.empty() || *end) usage_error("--seed '" + v + "' is not a number");
+            } else if (a == "--allow-unexpected") {
+                o.allow_unexpected = true;
+            } else if (a == "--dry-run") {
+                o.dry_run = true;
             } else if (a == "--quiet" || a == "-q") {
                 quiet = true;
             } else if (!a.empty() && a[0] == '-') {
@@ -95,15 +108,16 @@ int main(int argc, char** argv) {
         }
         if (o.random && !o.input.empty()) usage_error("--random takes no input checkpoint");
         if (!o.random && o.input.empty()) usage_error("no input checkpoint");
-        if (o.out.empty()) usage_error("no output: pass --out OUT.gguf");
+        if (o.out.empty() && !o.dry_run) usage_error("no output: pass --out OUT.gguf");
         if (quiet) o.log = nullptr;
 
         const auto t0 = std::chrono::steady_clock::now();
         dd::ConvertReport r = dd::convert_model(o);
         const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
         if (!quiet) {
-            std::printf("wrote %s: '%s', %zu tensors%s in %.1f s\n", o.out.c_str(), r.name.c_str(), r.tensors,
-                        r.skipped_official ? dd::strfmt(" (%zu official-only skipped)", r.skipped_official).c_str() : "",
+            std::printf("%s %s: '%s', %zu tensors%s in %.1f s\n", o.dry_run ? "checked (dry run, nothing written)" : "wrote",
+                        o.dry_run ? (o.random ? "--random" : o.input.c_str()) : o.out.c_str(), r.name.c_str(), r.tensors,
+                        skipped(r).c_str(),
                         secs);
             std::printf("model: %s\n", r.hp.has_drivingdepth() ? "DrivingDepth (adapter + pixel-scale head)"
                                                               : "DA3 nested (no adapter: S_pix = 1)");

@@ -35,9 +35,11 @@ NetworkOutputs build_network(GraphWeights& w, const HParams& hp, const NetworkIn
     // Any-view branch.
     Tensor* cam_tok = nullptr;
     if (hp.cam_enc.present) {
+        w.graph().set_stage("camera encoder");
         cam_tok = cam_enc_forward(Module(w, "cam_enc."), hp.cam_enc, in.pose);
         name("cam_enc.cam_token", cam_tok);
     }
+    w.graph().set_stage("any-view backbone");
     const Module av(w, "anyview.");
     VitOutputs vo = vit_forward(av, hp.anyview, in.images, cam_tok);
     name("anyview.tokens_in", vo.tokens_in);
@@ -47,11 +49,13 @@ NetworkOutputs build_network(GraphWeights& w, const HParams& hp, const NetworkIn
         name("anyview.cam_feat." + std::to_string(k), vo.cam_feats[k]);
     }
     if (opt.camera_decoder) {
+        w.graph().set_stage("camera decoder");
         if (!hp.cam_dec.present) fail("the model has no camera decoder (DA3 nested mode needs one)");
         out.cam_pose = cam_dec_forward(Module(w, "cam_dec."), vo.cam_feats.back());
         name("cam_dec.pose_enc", out.cam_pose);
     }
     head_in.feats = vo.feats;
+    w.graph().set_stage("DualDPT head");
     DualDptOutputs prior = dualdpt_forward(Module(w, "anyview_head."), hp.anyview_head, head_in);
     out.prior_depth = prior.depth;
     out.prior_conf = prior.conf;
@@ -61,6 +65,7 @@ NetworkOutputs build_network(GraphWeights& w, const HParams& hp, const NetworkIn
     // Adapter + pixel-scale head (DrivingDepth only).
     if (hp.has_drivingdepth()) {
         if (!in.sp_depth || !cam_tok) fail("the DrivingDepth adapter needs the LiDAR prompt and camera tokens");
+        w.graph().set_stage("adapter");
         Tensor* depth_tokens = depth_encoder_forward(Module(w, "adapter.denc."), hp.anyview, in.sp_depth);
         name("anyview.depth_tokens", depth_tokens);
         const int64_t D = hp.anyview.embed_dim;
@@ -75,6 +80,7 @@ NetworkOutputs build_network(GraphWeights& w, const HParams& hp, const NetworkIn
             name("adapter.fusion_feat." + std::to_string(k), a.fused);
             pix_in.feats.push_back(a.fused);
         }
+        w.graph().set_stage("pixel-scale head");
         pix_in.prompt = concat(in.sp_depth, prior.depth, 2);
         PixScaleOutputs px = pixscale_forward(Module(w, "pixscale_head."), hp.pixscale_head, pix_in);
         out.pix_scale = px.scale;
@@ -87,8 +93,10 @@ NetworkOutputs build_network(GraphWeights& w, const HParams& hp, const NetworkIn
 
     // Metric branch: the sky map (and, on request, metric depth).
     if (hp.metric_head.present) {
+        w.graph().set_stage("metric backbone");
         VitOutputs mo = vit_forward(Module(w, "metric."), hp.metric, in.images, nullptr);
         for (size_t k = 0; k < mo.feats.size(); ++k) name("metric.feat." + std::to_string(k), mo.feats[k]);
+        w.graph().set_stage("metric head");
         HeadInput min = head_in;
         min.feats = mo.feats;
         MetricDptOutputs md =

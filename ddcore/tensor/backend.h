@@ -19,6 +19,13 @@ struct OpStats {
     double flops = 0;
 };
 
+// Time and work per graph stage (Graph::set_stage) during the last compute.
+struct StageStats {
+    std::string name;
+    double seconds = 0;
+    double flops = 0;
+};
+
 struct ComputeOptions {
     // Called after each node; returning false cancels the run (compute then throws dd::Error
     // "cancelled"). done counts finished nodes out of total.
@@ -38,6 +45,7 @@ public:
     virtual size_t peak_bytes() const = 0;
     virtual size_t naive_bytes() const = 0;
     virtual const std::vector<OpStats>& stats() const = 0;
+    virtual const std::vector<StageStats>& stage_stats() const = 0;
 };
 
 // "cpu" (always available); unknown names throw dd::Error listing the choices.

@@ -60,7 +60,18 @@ Tensor* Graph::new_node(Op op, DType type, const int64_t ne[kMaxDims]) {
         t.ne[i] = ne[i];
     }
     packed_strides(type, t.ne, t.nb);
+    t.stage = stage_;
     return add(std::move(t));
+}
+
+void Graph::set_stage(const std::string& name) {
+    for (size_t i = 0; i < stages_.size(); ++i)
+        if (stages_[i] == name) {
+            stage_ = int(i);
+            return;
+        }
+    stages_.push_back(name);
+    stage_ = int(stages_.size()) - 1;
 }
 
 void Graph::output(Tensor* t) {

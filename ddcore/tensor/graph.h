@@ -30,6 +30,11 @@ public:
     // Used by ops.cpp: a new (contiguous) node of the given op and shape.
     Tensor* new_node(Op op, DType type, const int64_t ne[kMaxDims]);
 
+    // Nodes created from now on belong to the named stage (e.g. "any-view backbone"); backends
+    // report time per stage. Stage 0 is "other".
+    void set_stage(const std::string& name);
+    const std::vector<std::string>& stages() const { return stages_; }
+
     // Marks t as a result: it stays valid after compute and is never overwritten.
     void output(Tensor* t);
     const std::vector<Tensor*>& outputs() const { return outputs_; }
@@ -44,6 +49,8 @@ private:
     std::vector<std::unique_ptr<std::vector<unsigned char>>> owned_;
     std::vector<std::unique_ptr<std::vector<int32_t>>> tables_;
     std::vector<Tensor*> outputs_;
+    std::vector<std::string> stages_{"other"};
+    int stage_ = 0;
 };
 
 } // namespace dd

@@ -56,6 +56,7 @@ struct Tensor {
 
     Graph* graph = nullptr;
     int id = -1;
+    int stage = 0;             // index into Graph::stages(), for per-stage timing
     bool is_output = false;
     std::string name;
 

@@ -1,17 +1,22 @@
 // dd-bench: performance measurements. Subcommands:
 //   ops    kernel throughput (matmul / conv / attention) at the model's shapes
+//   model  the whole network on a random clip: time, GFLOP/s and memory per stage
 #include <cstdio>
 #include <cstring>
 #include <string>
 #include <vector>
 
+#include "bench_model.h"
 #include "bench_ops.h"
 #include "tensor/error.h"
 
 static void usage() {
     std::puts("usage: dd-bench ops [--threads N,...] [--types f32,f16,...] [--isa NAME] [--full] [--reps N]\n"
+              "       dd-bench model MODEL.gguf [--frames T] [--views V] [--threads N]\n"
               "  ops   GFLOP/s of matmul, conv and attention at the model's shapes; by default M and\n"
-              "        the sequence lengths are reduced so a run takes seconds; --full uses the real ones");
+              "        the sequence lengths are reduced so a run takes seconds; --full uses the real ones\n"
+              "  model the whole network on a random clip (default 1 frame x 6 views) with time, GFLOP/s\n"
+              "        per stage, the planner's peak and the peak RSS");
 }
 
 int main(int argc, char** argv) {
@@ -22,6 +27,7 @@ int main(int argc, char** argv) {
     std::vector<std::string> args(argv + 2, argv + argc);
     try {
         if (!std::strcmp(argv[1], "ops")) return bench_ops(args);
+        if (!std::strcmp(argv[1], "model")) return bench_model(args);
         std::fprintf(stderr, "dd-bench: unknown subcommand '%s'\n", argv[1]);
         usage();
         return 2;

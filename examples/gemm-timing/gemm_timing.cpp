@@ -1,6 +1,6 @@
 // Timing of the CPU matmul and conv kernels (not a test, not built by CMake):
 //   g++ -O2 -fopenmp -std=c++17 -Iddcore examples/gemm-timing/gemm_timing.cpp build-mm/libddcore.a -o build-mm/gemm_timing
-//   build-mm/gemm_timing matmul M K N [isa threads reps [mc kc nc]]
+//   build-mm/gemm_timing matmul M K N [isa threads reps [mc kc nc sweep]]
 //   build-mm/gemm_timing conv batch cin cout h w k stride pad [isa threads reps]
 #include <time.h>
 
@@ -57,7 +57,7 @@ int main(int argc, char** argv) {
     cpu::set_isa(argc > base ? parse_isa(argv[base]) : cpu::best_isa());
     cpu::set_threads(int(arg(base + 1, 1)));
     const int reps = int(arg(base + 2, 3));
-    if (!conv && argc > base + 3) cpu::gemm::override_blocking(arg(8, 0), arg(9, 0), arg(10, 0));
+    if (!conv && argc > base + 3) cpu::gemm::override_blocking(arg(8, 0), arg(9, 0), arg(10, 0), arg(11, 0));
 
     if (!conv) {
         const int64_t M = arg(2, 2048), K = arg(3, 1536), N = arg(4, 4608);

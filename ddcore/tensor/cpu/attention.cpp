@@ -1,10 +1,11 @@
-// Attention driver: checks arguments, resolves the kv group table into per-(batch, head) row
-// pointers, and spreads (batch, head, query tile) work items over OpenMP threads. The maths
-// lives in the per-ISA tile kernels (attention_<isa>.cpp).
+// Attention driver: checks arguments, packs strided K/V densely when that pays, resolves the kv
+// group table into per-(head, batch) row pointers, and spreads (head, batch, query tile) work
+// items over OpenMP threads. The maths lives in the per-ISA tile kernels (attention_<isa>.cpp).
 #include <omp.h>
 
 #include <algorithm>
 #include <cstring>
+#include <new>
 #include <vector>
 
 #include "../error.h"
@@ -47,94 +48,133 @@ static void check_args(const AttentionArgs& a) {
     }
 }
 
-// Copies the keys and values of one (batch, head), all groups concatenated, into dense rows of
-// `stride` floats (64-byte aligned). Strided K/V rows (a fused qkv row is 18 KB, one row per
-// page) defeat the hardware prefetchers and the TLB; the copy costs one pass, the tiles then
-// stream the dense rows many times.
-static void pack_kv(const attn::KvSource& src, int64_t dim, int64_t stride, float* k, float* v) {
-    for (int64_t g = 0; g < src.n_blocks; ++g)
-        for (int64_t t = 0; t < src.lk; ++t) {
-            const int64_t row = (g * src.lk + t) * stride;
-            std::memcpy(k + row, src.k[g] + t * src.k_tok, size_t(dim) * sizeof(float));
-            std::memcpy(v + row, src.v[g] + t * src.v_tok, size_t(dim) * sizeof(float));
+// Scratch kept per calling thread and reused across calls: a fresh multi-megabyte allocation
+// would be page-faulted in on every call, which costs as much as a small attention.
+static unsigned char* reusable_scratch(size_t bytes) {
+    static thread_local std::vector<unsigned char> buf;
+    if (buf.size() < bytes + 64) {
+        try {
+            buf.resize(bytes + 64);
+        } catch (const std::bad_alloc&) {
+            fail("attention: out of memory allocating %zu bytes of scratch", bytes);
         }
+    }
+    const uintptr_t p = reinterpret_cast<uintptr_t>(buf.data());
+    return buf.data() + (64 - p % 64) % 64;
 }
 
-// Per-thread cap on the dense K/V copy; beyond it the kernels read the strided rows directly.
-static constexpr size_t kMaxPackBytes = size_t(64) << 20;
+// Strided K/V rows (a fused qkv row is 18 KB: one row per page) defeat the hardware prefetchers
+// and the TLB, costing the SIMD kernels 20-40 %. So when rows are strided and each is read
+// often enough, the driver first copies K/V into dense 64-byte aligned rows, a few heads at a
+// time within this budget, shared by all threads.
+static size_t g_pack_budget = size_t(32) << 20;
+static constexpr size_t kMaxHeadPack = size_t(512) << 20;  // beyond: read the strided rows
+static constexpr double kMinReuse = 4.0;                    // reads per row that pay for a copy
+
+size_t attn::set_pack_budget(size_t bytes) {
+    const size_t old = g_pack_budget;
+    g_pack_budget = bytes;
+    return old;
+}
 
 void attention(const AttentionArgs& a) {
     check_args(a);
     if (a.batch == 0 || a.heads == 0 || a.lq == 0) return;
 
     const attn::Kernel kern = pick_kernel();
-    const int64_t n_groups = a.groups ? a.n_groups : 1;
-    const int64_t n_keys = n_groups * a.lk;
-    const int64_t n_heads = a.batch * a.heads;
+    const int64_t ng = a.groups ? a.n_groups : 1;
+    const int64_t n_keys = ng * a.lk;
     const int64_t n_tiles = (a.lq + kern.tile_rows - 1) / kern.tile_rows;
 
-    // Block base pointers of every (batch, head): the kernels never see the group table.
-    std::vector<const float*> kbase(size_t(n_heads * n_groups)), vbase(kbase.size());
-    for (int64_t b = 0; b < a.batch; ++b)
-        for (int64_t h = 0; h < a.heads; ++h)
-            for (int64_t g = 0; g < n_groups; ++g) {
-                const int64_t kvb = a.groups ? a.groups[b * n_groups + g] : b;
-                const size_t i = size_t((b * a.heads + h) * n_groups + g);
-                kbase[i] = a.k.data + kvb * a.k.s_batch + h * a.k.s_head;
-                vbase[i] = a.v.data + kvb * a.v.s_batch + h * a.v.s_head;
-            }
+    // The kv batches the queries read: all of them without a table, else those it names.
+    std::vector<int64_t> kv_ids;
+    if (a.groups) {
+        kv_ids.assign(a.groups, a.groups + a.batch * ng);
+        std::sort(kv_ids.begin(), kv_ids.end());
+        kv_ids.erase(std::unique(kv_ids.begin(), kv_ids.end()), kv_ids.end());
+    } else {
+        for (int64_t b = 0; b < a.batch; ++b) kv_ids.push_back(b);
+    }
+    const int64_t n_kv = int64_t(kv_ids.size());
 
     const int64_t stride = (a.dim + 15) / 16 * 16;
-    const size_t pack_bytes = 2 * size_t(n_keys * stride) * sizeof(float);
-    const bool pack = !getenv("NOPACK") && kern.dense_kv && (a.k.s_tok != a.dim || a.v.s_tok != a.dim) &&
-                      pack_bytes <= kMaxPackBytes;
+    const int64_t head_floats = n_kv * a.lk * stride;  // K (or V) of one head, packed
+    const double reuse = double(n_tiles) * double(a.batch * ng) / double(n_kv);
+    const bool pack = kern.dense_kv && (a.k.s_tok != a.dim || a.v.s_tok != a.dim) &&
+                      reuse >= kMinReuse && 2 * size_t(head_floats) * sizeof(float) <= kMaxHeadPack;
+    const int64_t round_heads =
+        pack ? std::clamp<int64_t>(int64_t(g_pack_budget / (2 * size_t(head_floats) * sizeof(float))),
+                                   1, a.heads)
+             : a.heads;
 
-    // Work items are chunks of consecutive query tiles of one head, so a thread packs a head's
-    // K/V at most once per chunk (and not at all when its previous chunk had the same head).
-    // Packing and a tile's work both scale with lk, so 32 tiles per chunk keep the copy near
-    // 2 % of the work for any lk; smaller chunks only when needed for >= 4 chunks per thread.
-    const int64_t want = std::max<int64_t>(1, n_heads * n_tiles / (4 * int64_t(threads())));
-    const int64_t chunk = std::max<int64_t>(1, std::min({want, int64_t(32), n_tiles}));
-    const int64_t per_head = (n_tiles + chunk - 1) / chunk;
-    const int64_t n_chunks = n_heads * per_head;
+    const int nt = int(std::max<int64_t>(1, std::min<int64_t>(threads(), a.batch * a.heads * n_tiles)));
+    const size_t slice = (kern.scratch_bytes(a.dim, n_keys) + 63) / 64 * 64;
+    const size_t pack_bytes = pack ? 2 * size_t(round_heads * head_floats) * sizeof(float) : 0;
+    unsigned char* base = reusable_scratch(pack_bytes + slice * size_t(nt));
+    float* pk = reinterpret_cast<float*>(base);   // K of the round's heads, then V
+    float* pv = pk + round_heads * head_floats;
+    unsigned char* kscratch = base + pack_bytes;
 
-    // Scratch is allocated here, not inside the parallel region, so nothing there can throw.
-    const int nt = int(std::max<int64_t>(1, std::min<int64_t>(threads(), n_chunks)));
-    const size_t kslice = (kern.scratch_bytes(a.dim, n_keys) + 63) / 64 * 64;
-    const size_t slice = kslice + (pack ? pack_bytes : 0);
-    std::vector<unsigned char> scratch(slice * size_t(nt) + 64);
-    unsigned char* base = scratch.data() + (64 - reinterpret_cast<uintptr_t>(scratch.data()) % 64) % 64;
+    std::vector<const float*> kbase(size_t(a.batch * round_heads * ng)), vbase(kbase.size());
+    for (int64_t h0 = 0; h0 < a.heads; h0 += round_heads) {
+        const int64_t nh = std::min(round_heads, a.heads - h0);
+
+        // Block base pointers of every (head, batch, group) of this round, into the packed copy
+        // or the caller's tensors: the kernels never see the group table.
+        for (int64_t hh = 0; hh < nh; ++hh)
+            for (int64_t b = 0; b < a.batch; ++b)
+                for (int64_t g = 0; g < ng; ++g) {
+                    const int64_t u = a.groups ? a.groups[b * ng + g] : b;
+                    const size_t i = size_t((hh * a.batch + b) * ng + g);
+                    if (pack) {
+                        const int64_t slot = std::lower_bound(kv_ids.begin(), kv_ids.end(), u) - kv_ids.begin();
+                        const int64_t off = hh * head_floats + slot * a.lk * stride;
+                        kbase[i] = pk + off, vbase[i] = pv + off;
+                    } else {
+                        kbase[i] = a.k.data + u * a.k.s_batch + (h0 + hh) * a.k.s_head;
+                        vbase[i] = a.v.data + u * a.v.s_batch + (h0 + hh) * a.v.s_head;
+                    }
+                }
 
 #pragma omp parallel num_threads(nt)
-    {
-        unsigned char* mine = base + slice * size_t(omp_get_thread_num());
-        const float* pk = reinterpret_cast<float*>(mine + kslice);
-        const float* pv = pk + n_keys * stride;
-        int64_t packed = -1;  // which (batch, head) pk/pv hold
-
-        // Dynamic: cores may be busy with other work.
-#pragma omp for schedule(dynamic, 1)
-        for (int64_t ci = 0; ci < n_chunks; ++ci) {
-            const int64_t bh = ci / per_head, b = bh / a.heads, h = bh % a.heads;
-            attn::Tile t;
-            t.kv = attn::KvSource{&kbase[size_t(bh * n_groups)], &vbase[size_t(bh * n_groups)],
-                                  n_groups, a.lk, a.k.s_tok, a.v.s_tok};
+        {
             if (pack) {
-                if (packed != bh)
-                    pack_kv(t.kv, a.dim, stride, const_cast<float*>(pk), const_cast<float*>(pv));
-                packed = bh;
-                t.kv = attn::KvSource{&pk, &pv, 1, n_keys, stride, stride};
+                // One item per (head, kv batch, block of 256 rows), so one long head splits too.
+                const int64_t row_blocks = (a.lk + 255) / 256;
+#pragma omp for schedule(dynamic, 1)
+                for (int64_t it = 0; it < nh * n_kv * row_blocks; ++it) {
+                    const int64_t hh = it / (n_kv * row_blocks), slot = it / row_blocks % n_kv;
+                    const int64_t t0 = it % row_blocks * 256, t1 = std::min(t0 + 256, a.lk);
+                    const int64_t u = kv_ids[size_t(slot)];
+                    const float* ks = a.k.data + u * a.k.s_batch + (h0 + hh) * a.k.s_head;
+                    const float* vs = a.v.data + u * a.v.s_batch + (h0 + hh) * a.v.s_head;
+                    float* kd = pk + hh * head_floats + slot * a.lk * stride;
+                    float* vd = pv + hh * head_floats + slot * a.lk * stride;
+                    for (int64_t t = t0; t < t1; ++t) {
+                        std::memcpy(kd + t * stride, ks + t * a.k.s_tok, size_t(a.dim) * sizeof(float));
+                        std::memcpy(vd + t * stride, vs + t * a.v.s_tok, size_t(a.dim) * sizeof(float));
+                    }
+                }
             }
-            t.q_tok = a.q.s_tok;
-            t.dim = a.dim;
-            t.scale = a.scale;
-            t.o_tok = a.o_s_tok;
-            const int64_t first = (ci % per_head) * chunk, last = std::min(first + chunk, n_tiles);
-            for (int64_t tile = first; tile < last; ++tile) {
+
+            // Tiles of one (head, batch) are consecutive, so threads working side by side share
+            // its K/V in cache; dynamic scheduling copes with cores busy elsewhere.
+            unsigned char* mine = kscratch + slice * size_t(omp_get_thread_num());
+#pragma omp for schedule(dynamic, 1)
+            for (int64_t it = 0; it < nh * a.batch * n_tiles; ++it) {
+                const int64_t hb = it / n_tiles, tile = it % n_tiles;
+                const int64_t hh = hb / a.batch, b = hb % a.batch, h = h0 + hh;
                 const int64_t i0 = tile * kern.tile_rows;
+                attn::Tile t;
                 t.q = a.q.data + b * a.q.s_batch + h * a.q.s_head + i0 * a.q.s_tok;
-                t.out = a.out + b * a.o_s_batch + h * a.o_s_head + i0 * a.o_s_tok;
+                t.q_tok = a.q.s_tok;
                 t.rows = std::min(kern.tile_rows, a.lq - i0);
+                t.dim = a.dim;
+                t.scale = a.scale;
+                t.kv = attn::KvSource{&kbase[size_t(hb * ng)], &vbase[size_t(hb * ng)], ng, a.lk,
+                                      pack ? stride : a.k.s_tok, pack ? stride : a.v.s_tok};
+                t.out = a.out + b * a.o_s_batch + h * a.o_s_head + i0 * a.o_s_tok;
+                t.o_tok = a.o_s_tok;
                 kern.run(t, mine);
             }
         }

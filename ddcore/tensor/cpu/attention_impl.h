@@ -37,6 +37,10 @@ struct Kernel {
     void (*run)(const Tile& t, void* scratch);            // must not throw
 };
 
+// Bytes of densely packed K/V the driver may hold at once (default 32 MiB); returns the old
+// value. Tests shrink it to force several rounds of heads.
+size_t set_pack_budget(size_t bytes);
+
 Kernel kernel_scalar();
 #if defined(DD_ARCH_X86)
 Kernel kernel_avx2();

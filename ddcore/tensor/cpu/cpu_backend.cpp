@@ -23,6 +23,8 @@ void CpuBackend::compute(Graph& g, const ComputeOptions& opt) {
         if (t->op == Op::View) t->data = static_cast<unsigned char*>(t->view_src->data) + t->view_offset;
 
     stats_.clear();
+    stage_stats_.clear();
+    for (const std::string& s : g.stages()) stage_stats_.push_back(StageStats{s});
     std::vector<int> slot(int(Op::Resize) + 1, -1);
     const int total = int(plan_.order.size());
     for (int i = 0; i < total; ++i) {
@@ -41,6 +43,8 @@ void CpuBackend::compute(Graph& g, const ComputeOptions& opt) {
             stats_[k].count++;
             stats_[k].seconds += sec;
             stats_[k].flops += node_flops(t);
+            stage_stats_[size_t(t->stage)].seconds += sec;
+            stage_stats_[size_t(t->stage)].flops += node_flops(t);
         }
         if (opt.progress && !opt.progress(i + 1, total)) fail("cancelled");
     }

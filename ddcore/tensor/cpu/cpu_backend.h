@@ -17,12 +17,14 @@ public:
     size_t peak_bytes() const override { return plan_.arena_bytes; }
     size_t naive_bytes() const override { return plan_.naive_bytes; }
     const std::vector<OpStats>& stats() const override { return stats_; }
+    const std::vector<StageStats>& stage_stats() const override { return stage_stats_; }
 
 private:
     int threads_;
     MemoryPlan plan_;
     std::vector<unsigned char> arena_;
     std::vector<OpStats> stats_;
+    std::vector<StageStats> stage_stats_;
 };
 
 // Runs one non-leaf node whose sources and own storage are in place.

@@ -112,7 +112,7 @@ struct PanelContext {
 
 // One tile at rows [i, i + rows) and panel columns [j0, j0 + nr): straight into C when those
 // columns are one run of memory, else through a local tile that is gathered and scattered.
-void run_tile(const PanelContext& ctx, TileArgs t, int64_t i, int64_t j0) {
+void run_tile(const PanelContext& ctx, TileArgs& t, int64_t i, int64_t j0) {
     const Kernel& kern = *ctx.kern;
     const PanelOutput& out = *ctx.out;
     const int nr = kern.nr;
@@ -167,6 +167,7 @@ void gemm_panel(const Kernel& kern, int nth, const ASource& a, int64_t M, int64_
     chunks = (strips + strips_per_chunk - 1) / strips_per_chunk;
     const int64_t items = m_blocks * chunks;
     const int64_t mp = round_up(M, mr);
+    const int64_t sweep_strips = std::max<int64_t>(1, kern.sweep / nr);
     const PanelContext ctx{&kern, &out, n};
 
 #pragma omp parallel num_threads(nth) if (nth > 1)
@@ -191,16 +192,19 @@ void gemm_panel(const Kernel& kern, int nth, const ASource& a, int64_t M, int64_
                     packed_block = ib;
                     a_block = own_a;
                 }
-                const int64_t s1 = std::min(strips, (chunk + 1) * strips_per_chunk);
-                for (int64_t s = chunk * strips_per_chunk; s < s1; ++s) {
-                    TileArgs t;
-                    t.kc = kc;
-                    t.b = b.strip(s * nr, &t.b_offsets);
-                    t.accumulate = k0 > 0;
+                const int64_t s_end = std::min(strips, (chunk + 1) * strips_per_chunk);
+                for (int64_t s0 = chunk * strips_per_chunk; s0 < s_end; s0 += sweep_strips) {
+                    const int64_t s1 = std::min(s_end, s0 + sweep_strips);
                     for (int64_t ir = 0; ir < rows; ir += mr) {
+                        TileArgs t;
+                        t.kc = kc;
                         t.a = a_block + ir * kc;
                         t.rows = int(std::min<int64_t>(mr, rows - ir));
-                        run_tile(ctx, t, i0 + ir, s * nr);
+                        t.accumulate = k0 > 0;
+                        for (int64_t s = s0; s < s1; ++s) {
+                            t.b = b.strip(s * nr, &t.b_offsets);
+                            run_tile(ctx, t, i0 + ir, s * nr);
+                        }
                     }
                 }
             }  // the implied barrier keeps B in place until every thread is done with it
@@ -221,13 +225,14 @@ void check_weight_type(const char* op, DType type, int64_t row_len) {
 // ---- kernel choice -------------------------------------------------------------------------
 
 namespace {
-int64_t g_mc = 0, g_kc = 0, g_nc = 0;
+int64_t g_mc = 0, g_kc = 0, g_nc = 0, g_sweep = 0;
 }
 
-void override_blocking(int64_t mc, int64_t kc, int64_t nc) {
+void override_blocking(int64_t mc, int64_t kc, int64_t nc, int64_t sweep) {
     g_mc = mc;
     g_kc = kc;
     g_nc = nc;
+    g_sweep = sweep;
 }
 
 Kernel active_kernel() {
@@ -245,6 +250,7 @@ Kernel active_kernel() {
     if (g_mc > 0) k.mc = round_up(g_mc, k.mr);
     if (g_kc > 0) k.kc = round_up(g_kc, 32);
     if (g_nc > 0) k.nc = round_up(g_nc, k.nr);
+    if (g_sweep > 0) k.sweep = round_up(g_sweep, k.nr);
     return k;
 }
 

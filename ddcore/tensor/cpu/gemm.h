@@ -120,8 +120,8 @@ void gemm_panel(const Kernel& kern, int nth, const ASource& a, int64_t M, int64_
 
 // Micro-kernel and blocking of the active ISA.
 Kernel active_kernel();
-// Tuning hook for timing experiments: overrides mc/kc/nc of every kernel (0 keeps the default).
-void override_blocking(int64_t mc, int64_t kc, int64_t nc);
+// Tuning hook for tests and timing: overrides the blocking of every kernel (0 keeps the default).
+void override_blocking(int64_t mc, int64_t kc, int64_t nc, int64_t sweep = 0);
 
 // Throws a dd::Error naming `op` unless rows of row_len elements of `type` can feed the GEMM
 // (a float or block type, row_len a multiple of its block size).

@@ -29,7 +29,10 @@ struct TileArgs {
 
 struct Kernel {
     int mr, nr;              // register tile
-    int64_t mc, kc, nc;      // cache blocks: A block mc x kc (L2), B panel kc x nc; kc % 32 == 0
+    // Cache blocking: an A block of mc x kc (L2) runs over a B panel of kc x nc (shared by the
+    // threads), `sweep` columns at a time: one A panel (mr x kc, L1) meets every strip of those
+    // columns (kc x sweep, L2) before the next panel. kc % 32 == 0 (quant blocks).
+    int64_t mc, kc, nc, sweep;
     void (*tile)(const TileArgs& t);                     // must not throw
     float (*dot)(const float* a, const float* b, int64_t n);  // for the few-rows path
 };

@@ -1,0 +1,74 @@
+#include "pipeline/postprocess.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "tensor/error.h"
+
+namespace dd {
+
+std::vector<uint8_t> sky_mask_from(const float* sky, int64_t n, float threshold) {
+    std::vector<uint8_t> m(static_cast<size_t>(n));
+    for (int64_t i = 0; i < n; ++i) m[i] = sky[i] >= threshold;
+    return m;
+}
+
+std::vector<uint8_t> roe_align_mask(const float* lidar, const uint8_t* sky_mask, int64_t n, float lidar_min) {
+    std::vector<uint8_t> m(static_cast<size_t>(n));
+    for (int64_t i = 0; i < n; ++i) m[i] = lidar[i] > lidar_min && !sky_mask[i];
+    return m;
+}
+
+float non_sky_quantile(const float* depth, const uint8_t* sky_mask, int64_t n, float q) {
+    std::vector<float> v;
+    v.reserve(size_t(n));
+    for (int64_t i = 0; i < n; ++i)
+        if (!sky_mask[i]) v.push_back(depth[i]);
+    if (v.empty()) fail("sky fill: every one of the %lld pixels is sky, so there is no depth to fill it with", (long long)n);
+    // torch.quantile, linear: rank = q·(n − 1) in float32, lerp between the neighbouring order statistics.
+    const float rank = q * float(v.size() - 1);
+    const size_t lo = std::min(size_t(rank), v.size() - 1), hi = std::min(size_t(std::ceil(rank)), v.size() - 1);
+    std::nth_element(v.begin(), v.begin() + lo, v.end());
+    const float below = v[lo];
+    const float above = hi == lo ? below : *std::min_element(v.begin() + lo + 1, v.end());
+    const float t = rank - float(lo);
+    return t < 0.5f ? below + t * (above - below) : above - (above - below) * (1.0f - t);  // torch.lerp
+}
+
+NestedOutputs postprocess_nested(const NestedInputs& in, const PostprocessOptions& opt) {
+    if (!in.prior_depth || !in.pix_scale || !in.sky || !in.lidar)
+        fail("post-processing: missing input (%s)", !in.prior_depth ? "prior depth"
+                                                    : !in.pix_scale ? "pixel scale"
+                                                    : !in.sky       ? "sky map"
+                                                                    : "LiDAR depth");
+    if (in.n_images <= 0 || in.height <= 0 || in.width <= 0)
+        fail("post-processing: bad sizes (%lld images of %dx%d)", (long long)in.n_images, in.height, in.width);
+    const int64_t n = in.n_images * in.height * in.width;
+
+    NestedOutputs out;
+    out.sky_mask = sky_mask_from(in.sky, n, opt.sky_threshold);
+    out.align_mask = roe_align_mask(in.lidar, out.sky_mask.data(), n, opt.lidar_min);
+    out.depth_corrected.resize(size_t(n));
+    for (int64_t i = 0; i < n; ++i) out.depth_corrected[i] = in.prior_depth[i] * in.pix_scale[i];
+
+    out.roe = roe_global_scale(out.depth_corrected.data(), in.lidar, out.align_mask.data(), in.n_images, in.height,
+                               in.width, opt.roe);
+    const float s = out.roe.scale;
+    out.depth.resize(size_t(n)), out.org_depth.resize(size_t(n));
+    for (int64_t i = 0; i < n; ++i) {
+        out.depth[i] = s * out.depth_corrected[i];
+        out.org_depth[i] = s * in.prior_depth[i];
+    }
+
+    // The fill value comes from the scaled depth before any sky pixel is overwritten.
+    out.sky_depth = std::min(non_sky_quantile(out.depth.data(), out.sky_mask.data(), n, opt.sky_quantile), opt.sky_cap);
+    if (in.prior_conf) out.depth_conf.assign(in.prior_conf, in.prior_conf + n);
+    for (int64_t i = 0; i < n; ++i) {
+        if (!out.sky_mask[i]) continue;
+        out.depth[i] = out.sky_depth;
+        if (in.prior_conf) out.depth_conf[i] = 1.0f;
+    }
+    return out;
+}
+
+} // namespace dd

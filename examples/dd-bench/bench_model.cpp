@@ -1,0 +1,136 @@
+#include "bench_model.h"
+
+#include <sys/resource.h>
+
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <random>
+
+#include "model/cam_enc.h"
+#include "model/network.h"
+#include "tensor/backend.h"
+#include "tensor/cpu/kernels.h"
+#include "tensor/error.h"
+#include "tensor/gguf.h"
+
+using namespace dd;
+
+namespace {
+
+void fill_uniform(Tensor* t, float lo, float hi, uint32_t seed) {
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<float> d(lo, hi);
+    float* p = t->f32();
+    for (int64_t i = 0; i < t->nelements(); ++i) p[i] = d(rng);
+}
+
+// A ring of V cameras looking outwards, T frames moving forward 1 m each: plausible geometry
+// for the pose encoding.
+void fill_cameras(std::vector<float>& w2c, std::vector<float>& K, const ClipShape& c) {
+    w2c.assign(size_t(c.S()) * 16, 0.0f);
+    K.assign(size_t(c.S()) * 9, 0.0f);
+    for (int t = 0; t < c.T; ++t)
+        for (int v = 0; v < c.V; ++v) {
+            const int s = t * c.V + v;
+            const float a = 6.2831853f * float(v) / float(c.V);
+            float* E = &w2c[size_t(s) * 16];
+            // Camera z axis along (sin a, 0, cos a) in the world, y down.
+            E[0] = std::cos(a); E[2] = -std::sin(a);
+            E[5] = 1;
+            E[8] = std::sin(a); E[10] = std::cos(a);
+            E[11] = -float(t) * std::cos(a);
+            E[15] = 1;
+            float* k = &K[size_t(s) * 9];
+            k[0] = k[4] = 0.8f * float(c.W);
+            k[2] = float(c.W) / 2;
+            k[5] = float(c.H) / 2;
+            k[8] = 1;
+        }
+}
+
+double peak_rss_gb() {
+    rusage u{};
+    getrusage(RUSAGE_SELF, &u);
+    return double(u.ru_maxrss) / (1024.0 * 1024.0);
+}
+
+} // namespace
+
+int bench_model(const std::vector<std::string>& args) {
+    std::string path;
+    ClipShape clip;
+    clip.T = 1;
+    clip.V = 6;
+    int threads = 0;
+    for (size_t i = 0; i < args.size(); ++i) {
+        const std::string& a = args[i];
+        auto value = [&]() -> std::string {
+            if (i + 1 >= args.size()) fail("option %s needs a value", a.c_str());
+            return args[++i];
+        };
+        if (a == "--frames") clip.T = std::atoi(value().c_str());
+        else if (a == "--views") clip.V = std::atoi(value().c_str());
+        else if (a == "--threads") threads = std::atoi(value().c_str());
+        else if (!a.empty() && a[0] == '-') fail("unknown option '%s'", a.c_str());
+        else path = a;
+    }
+    if (path.empty()) fail("usage: dd-bench model MODEL.gguf [--frames T] [--views V] [--threads N]");
+    if (clip.T < 1 || clip.V < 1) fail("--frames and --views must be positive");
+    auto t_load = std::chrono::steady_clock::now();
+    auto model = GgufFile::open(path);
+    const HParams hp = read_hparams(*model);
+    clip.H = hp.pre.image_h;
+    clip.W = hp.pre.image_w;
+
+    Graph g;
+    NetworkInputs in = make_network_inputs(g, hp, clip);
+    fill_uniform(in.images, -2.0f, 2.0f, 1);
+    if (in.pose) {
+        std::vector<float> w2c, K;
+        fill_cameras(w2c, K, clip);
+        const auto pose = pose_encoding(w2c, K, clip.S(), clip.H, clip.W);
+        std::memcpy(in.pose->data, pose.data(), pose.size() * sizeof(float));
+    }
+    if (in.sp_depth) fill_uniform(in.sp_depth, 0.0f, 1.0f, 2);
+    GraphWeights weights(g, *model);
+    NetworkOutputs net = build_network(weights, hp, in, clip, NetworkOptions{});
+    for (Tensor* t : {net.prior_depth, net.prior_conf, net.pix_scale, net.pix_conf, net.sky})
+        if (t) g.output(t);
+    auto backend = make_backend("cpu", threads);
+    ComputeOptions opt;
+    opt.profile = true;
+    int last_pct = -1;
+    opt.progress = [&](int done, int total) {
+        const int pct = 100 * done / total;
+        if (pct / 10 != last_pct / 10) std::fprintf(stderr, "\r  running: %3d%%", pct);
+        last_pct = pct;
+        return true;
+    };
+    const double load_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_load).count();
+    auto t0 = std::chrono::steady_clock::now();
+    backend->compute(g, opt);
+    const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    std::fprintf(stderr, "\n");
+
+    std::printf("dd-bench model: %s, %d frame(s) x %d views at %dx%d, %d threads, isa %s\n", path.c_str(), clip.T,
+                clip.V, clip.W, clip.H, cpu::threads(), cpu::isa_name(cpu::active_isa()));
+    std::printf("\n| stage | s | GFLOP | GFLOP/s |\n|---|---:|---:|---:|\n");
+    double total_flops = 0;
+    for (const StageStats& s : backend->stage_stats()) {
+        if (s.seconds == 0 && s.flops == 0) continue;
+        total_flops += s.flops;
+        std::printf("| %s | %.2f | %.0f | %.1f |\n", s.name.c_str(), s.seconds, s.flops * 1e-9,
+                    s.seconds > 0 ? s.flops * 1e-9 / s.seconds : 0.0);
+    }
+    std::printf("\n| op | count | s | GFLOP/s |\n|---|---:|---:|---:|\n");
+    for (const OpStats& s : backend->stats())
+        std::printf("| %s | %d | %.2f | %.1f |\n", op_name(s.op), s.count, s.seconds,
+                    s.seconds > 0 ? s.flops * 1e-9 / s.seconds : 0.0);
+    std::printf("\nwall %.1f s (load %.2f s), %.0f GFLOP, %.1f GFLOP/s; planner peak %.2f GB (%.2f GB without reuse); "
+                "peak RSS %.2f GB\n",
+                wall, load_s, total_flops * 1e-9, total_flops * 1e-9 / wall, backend->peak_bytes() / 1e9,
+                backend->naive_bytes() / 1e9, peak_rss_gb());
+    return 0;
+}
