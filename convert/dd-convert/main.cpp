@@ -106,7 +106,7 @@ int main(int argc, char** argv) {
                 usage_error("more than one input file ('" + o.input + "', '" + a + "'); use --merge for more");
             }
         }
-        if (o.random && !o.input.empty()) usage_error("--random takes no input checkpoint");
+        if (o.random && (!o.input.empty() || !o.merges.empty())) usage_error("--random takes no input checkpoint");
         if (!o.random && o.input.empty()) usage_error("no input checkpoint");
         if (o.out.empty() && !o.dry_run) usage_error("no output: pass --out OUT.gguf");
         if (quiet) o.log = nullptr;

@@ -1,5 +1,7 @@
 #include "network.h"
 
+#include <algorithm>
+
 #include "adapter.h"
 #include "cam_dec.h"
 #include "cam_enc.h"
@@ -8,6 +10,21 @@
 #include "vit.h"
 
 namespace dd {
+
+namespace {
+
+// The images [begin, end) of a head input.
+HeadInput chunk_of(const HeadInput& in, int64_t begin, int64_t end) {
+    HeadInput c = in;
+    for (Tensor*& f : c.feats) f = slice(f, 2, begin, end);
+    if (c.prompt) c.prompt = slice(c.prompt, 3, begin, end);
+    return c;
+}
+
+// Appends per-chunk results along the image dimension (maps (W, H, C, S)).
+Tensor* append_images(Tensor* acc, Tensor* part) { return acc ? concat(acc, part, 3) : part; }
+
+} // namespace
 
 NetworkInputs make_network_inputs(Graph& g, const HParams& hp, const ClipShape& c) {
     NetworkInputs in;
@@ -56,7 +73,13 @@ NetworkOutputs build_network(GraphWeights& w, const HParams& hp, const NetworkIn
     }
     head_in.feats = vo.feats;
     w.graph().set_stage("DualDPT head");
-    DualDptOutputs prior = dualdpt_forward(Module(w, "anyview_head."), hp.anyview_head, head_in);
+    const int64_t S = c.S(), step = std::max(1, opt.image_chunk);
+    DualDptOutputs prior{nullptr, nullptr};
+    for (int64_t b = 0; b < S; b += step) {
+        DualDptOutputs part = dualdpt_forward(Module(w, "anyview_head."), hp.anyview_head, chunk_of(head_in, b, std::min(S, b + step)));
+        prior.depth = append_images(prior.depth, part.depth);
+        prior.conf = append_images(prior.conf, part.conf);
+    }
     out.prior_depth = prior.depth;
     out.prior_conf = prior.conf;
     name("anyview.prior_depth", prior.depth);
@@ -66,7 +89,11 @@ NetworkOutputs build_network(GraphWeights& w, const HParams& hp, const NetworkIn
     if (hp.has_drivingdepth()) {
         if (!in.sp_depth || !cam_tok) fail("the DrivingDepth adapter needs the LiDAR prompt and camera tokens");
         w.graph().set_stage("adapter");
-        Tensor* depth_tokens = depth_encoder_forward(Module(w, "adapter.denc."), hp.anyview, in.sp_depth);
+        Tensor* depth_tokens = nullptr;
+        for (int64_t b = 0; b < S; b += step) {
+            Tensor* part = depth_encoder_forward(Module(w, "adapter.denc."), hp.anyview, slice(in.sp_depth, 3, b, std::min(S, b + step)));
+            depth_tokens = depth_tokens ? concat(depth_tokens, part, 2) : part;
+        }
         name("anyview.depth_tokens", depth_tokens);
         const int64_t D = hp.anyview.embed_dim;
         Tensor* ctx = concat(reshape(cam_tok, D, 1, c.S()), depth_tokens, 1);
@@ -82,7 +109,13 @@ NetworkOutputs build_network(GraphWeights& w, const HParams& hp, const NetworkIn
         }
         w.graph().set_stage("pixel-scale head");
         pix_in.prompt = concat(in.sp_depth, prior.depth, 2);
-        PixScaleOutputs px = pixscale_forward(Module(w, "pixscale_head."), hp.pixscale_head, pix_in);
+        PixScaleOutputs px{nullptr, nullptr, nullptr};
+        for (int64_t b = 0; b < S; b += step) {
+            PixScaleOutputs part = pixscale_forward(Module(w, "pixscale_head."), hp.pixscale_head, chunk_of(pix_in, b, std::min(S, b + step)));
+            px.logits = append_images(px.logits, part.logits);
+            px.scale = append_images(px.scale, part.scale);
+            px.conf = append_images(px.conf, part.conf);
+        }
         out.pix_scale = px.scale;
         out.pix_conf = px.conf;
         name("pix_scale_head.logits", px.logits);
@@ -99,8 +132,13 @@ NetworkOutputs build_network(GraphWeights& w, const HParams& hp, const NetworkIn
         w.graph().set_stage("metric head");
         HeadInput min = head_in;
         min.feats = mo.feats;
-        MetricDptOutputs md =
-            metric_dpt_forward(Module(w, "metric_head."), hp.metric_head, min, opt.metric_depth || opt.intermediates);
+        MetricDptOutputs md{nullptr, nullptr};
+        for (int64_t b = 0; b < S; b += step) {
+            MetricDptOutputs part = metric_dpt_forward(Module(w, "metric_head."), hp.metric_head, chunk_of(min, b, std::min(S, b + step)),
+                                                       opt.metric_depth || opt.intermediates);
+            md.sky = part.sky ? append_images(md.sky, part.sky) : md.sky;
+            md.depth = part.depth ? append_images(md.depth, part.depth) : md.depth;
+        }
         out.sky = md.sky;
         out.metric_depth = md.depth;
         name("metric.sky", md.sky);

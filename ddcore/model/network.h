@@ -26,6 +26,9 @@ struct NetworkOptions {
     bool metric_depth = false;  // also compute the metric branch's depth (DD needs only sky)
     bool camera_decoder = false;// run the official camera decoder (DA3 nested mode)
     bool intermediates = false; // name every intermediate in NetworkOutputs::named (parity tests)
+    // Full-resolution work (depth encoder, DPT heads) runs this many images at a time, so its
+    // big maps (e.g. 128 × 280 × 504 per image) never exist for the whole clip at once.
+    int image_chunk = 4;
 };
 
 struct NetworkOutputs {
