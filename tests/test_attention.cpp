@@ -108,7 +108,8 @@ Buffers make(const Case& c, uint32_t seed) {
 }
 
 // Naive softmax(q k^T * scale) v in double for one query row; returns the row's max |value|.
-double reference_row(const AttentionArgs& a, int64_t b, int64_t h, int64_t i, std::vector<double>& o) {
+double reference_row(const AttentionArgs& a, int64_t b, int64_t h, int64_t i,
+                     std::vector<double>& o) {
     const int64_t ng = a.groups ? a.n_groups : 1;
     const float* q = a.q.data + b * a.q.s_batch + h * a.q.s_head + i * a.q.s_tok;
     std::vector<double> s;
@@ -172,7 +173,8 @@ std::vector<Case> cases() {
     v.push_back(Case("fused q and kv buffers, lq != lk", 2, 3, 200, 150, 64).with_fused());
     // Grouped like the adapter's constrained attention: 12 kv images, each query image sees 6 of
     // them in a ragged order (one table repeats an image: the concatenation simply has it twice).
-    Case g = Case("grouped kv, 12 images x 6 groups", 12, 2, 29, 37, 64).with_fused().with_out_pad(3);
+    Case g = Case("grouped kv, 12 images x 6 groups", 12, 2, 29, 37, 64).with_fused();
+    g.with_out_pad(3);
     g.kv_batch = 12;
     std::mt19937 rng(7);
     for (int b = 0; b < 12; ++b) {
@@ -318,7 +320,8 @@ TEST_CASE("fast exp approximations are accurate to ~1 ulp") {
         CHECK(e2.max_ulp <= 2.0);
         CHECK(near0.max_ulp <= 2.0);
         // Below the normal range: exact denormals, or flushed to zero (error < FLT_MIN).
-        const double tiny_tol = p.denormals ? 2.0 * std::numeric_limits<float>::denorm_min() : FLT_MIN;
+        const double tiny_tol =
+            p.denormals ? 2.0 * std::numeric_limits<float>::denorm_min() : FLT_MIN;
         CHECK(e.max_tiny <= tiny_tol);
         CHECK(e2.max_tiny <= tiny_tol);
 

@@ -53,8 +53,8 @@ void check_conv(std::mt19937& rng, const cpu::Conv2dShape& s, DType type, bool w
     CHECK_MESSAGE(err <= 1e-5, "conv " << s.kh << "x" << s.kw << " stride " << s.stride_h << "x"
                                        << s.stride_w << " pad " << s.pad_h << "x" << s.pad_w << " "
                                        << s.cin << "->" << s.cout << " at " << s.h << "x" << s.w
-                                       << " batch " << s.batch << " type " << dtype_name(type)
-                                       << " isa " << cpu::isa_name(cpu::active_isa()) << " threads "
+                                       << " batch " << s.batch << " type " << std::string(dtype_name(type))
+                                       << " isa " << std::string(cpu::isa_name(cpu::active_isa())) << " threads "
                                        << cpu::threads() << ": relative error " << err);
 }
 
@@ -172,8 +172,8 @@ TEST_CASE("conv_transpose2d_kxk matches the block scatter definition") {
                     out.resize(n_out);
                     const double err = kt::worst_relative_error(out, want, scale);
                     CHECK_MESSAGE(err <= 1e-5, "conv_transpose k " << c.k << " " << c.cin << "->" << c.cout
-                                                                   << " type " << dtype_name(type) << " isa "
-                                                                   << cpu::isa_name(isa) << " threads " << nt
+                                                                   << " type " << std::string(dtype_name(type)) << " isa "
+                                                                   << std::string(cpu::isa_name(isa)) << " threads " << nt
                                                                    << ": relative error " << err);
                 }
             }

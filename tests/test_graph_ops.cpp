@@ -396,11 +396,11 @@ TEST_CASE("progress callback sees every node and can cancel") {
     auto be = make_backend("cpu", 1);
     int calls = 0, last_total = 0;
     ComputeOptions opt;
-    opt.progress = [&](int done, int total) { calls = done; last_total = total; return true; };
+    opt.progress = [&](int done, int total, int) { calls = done; last_total = total; return true; };
     be->compute(g, opt);
     CHECK(calls == 3);
     CHECK(last_total == 3);
-    opt.progress = [](int done, int) { return done < 2; };
+    opt.progress = [](int done, int, int) { return done < 2; };
     CHECK_THROWS_WITH(be->compute(g, opt), "cancelled");
     CHECK_THROWS_WITH(make_backend("tpu"), "unknown backend 'tpu' (available: cpu)");
 }

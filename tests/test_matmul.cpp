@@ -52,7 +52,7 @@ std::vector<float> run_and_check(std::mt19937& rng, const Shape& s, DType type, 
     }
     const double err = kt::worst_relative_error(got, want, scale);
     CHECK_MESSAGE(err <= tol, "M " << s.M << " N " << s.N << " K " << s.K << " ldx " << ldx
-                                   << " ldy " << ldy << " type " << dtype_name(type) << " isa "
+                                   << " ldy " << ldy << " type " << std::string(dtype_name(type)) << " isa "
                                    << cpu::isa_name(cpu::active_isa()) << " threads "
                                    << cpu::threads() << ": relative error " << err);
     return y;
@@ -113,7 +113,7 @@ TEST_CASE("matmul with tiny cache blocks exercises every block boundary") {
     std::mt19937 rng(99);
     for (cpu::Isa isa : kt::available_isas()) {
         cpu::set_isa(isa);
-        const cpu::gemm::Kernel k = cpu::gemm::active_kernel();
+        const cpu::gemm::Kernel k = cpu::gemm::active_kernel(1 << 20);
         // Blocks of two row panels, one k block of 32 and panels of three strips.
         cpu::gemm::override_blocking(2 * k.mr, 32, 3 * k.nr);
         for (DType type : {DType::F32, DType::Q5_1, DType::BF16}) {

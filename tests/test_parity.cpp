@@ -36,7 +36,7 @@ void check_fixture(const char* name, const char* expect_count) {
 
 } // namespace
 
-TEST_CASE("drivingdepth-tiny: every intermediate matches upstream") { check_fixture("drivingdepth-tiny", "46"); }
+TEST_CASE("drivingdepth-tiny: every intermediate, the ROE scale and the final outputs match upstream") { check_fixture("drivingdepth-tiny", "56"); }
 
 TEST_CASE("da3-nested-tiny: the official DA3 nested pipeline (camera decoder, metric scaling, LSQ, sky cap) matches") { check_fixture("da3-nested-tiny", "31"); }
 

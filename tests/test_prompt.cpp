@@ -1,7 +1,8 @@
 // Multi-resolution LiDAR prompt against drivingdepth-tiny's prompt.packed_sparse_depth.
-// Level 0 and all masks must match; levels 1-3 are compared tie-tolerantly: upstream picks among
-// equidistant nearest pixels by float32 rounding, so we show that some choice among the
-// equidistant candidates of every low-res pixel reproduces the fixture after the bilinear upsampling.
+// m0 is bit-exact, d0 and the other masks within 1e-6. Levels 1-3 are compared tie-tolerantly:
+// upstream picks among equidistant nearest pixels by float32 rounding, so we show that some choice
+// among the equidistant candidates of every low-res pixel reproduces the fixture after the
+// bilinear upsampling.
 #include <doctest/doctest.h>
 
 #include <algorithm>
@@ -19,9 +20,13 @@ using namespace dd;
 
 namespace {
 
-double max_abs_diff(const float* a, const float* b, size_t n) {
+// max |a − b| / max(1, |b|): the fixture's atol 1e-6 made scale-aware, because our per-frame mean
+// is the correctly rounded one while PyTorch's vectorised sum is 1 ulp off on some frames, which
+// moves normalised depths (up to ~5 here) by 1-2 ulp.
+double max_diff(const float* a, const float* b, size_t n) {
     double m = 0;
-    for (size_t i = 0; i < n; ++i) m = std::max(m, std::fabs(double(a[i]) - double(b[i])));
+    for (size_t i = 0; i < n; ++i)
+        m = std::max(m, std::fabs(double(a[i]) - double(b[i])) / std::max(1.0, std::fabs(double(b[i]))));
     return m;
 }
 
@@ -35,6 +40,7 @@ struct TieResult {
     double max_err = 0;   // after the best choice among equidistant candidates
     int tied = 0;         // low-res pixels with several distinct candidate values
     int other_choice = 0; // of those, where the fixture needs another than the first
+    int not_first = 0;    // pixels where the packer did not take the first nearest candidate
 };
 
 // Low-res level of one image: candidate values per pixel (ours first), then coordinate descent
@@ -50,7 +56,7 @@ TieResult match_level(const float* d0, const uint8_t* mask, int H, int W, int lh
             const size_t t = size_t(i) * lw + j;
             for (int32_t s : masked_nearest_ties(mask, H, W, lh, lw, i, j))
                 if (std::find(cand[t].begin(), cand[t].end(), d0[s]) == cand[t].end()) cand[t].push_back(d0[s]);
-            REQUIRE((cand[t].empty() || cand[t][0] == low[t]));
+            if (!cand[t].empty() && cand[t][0] != low[t]) ++res.not_first;
             if (cand[t].size() > 1) ++res.tied;
         }
     std::vector<float> up(size_t(H) * W);
@@ -78,7 +84,7 @@ TieResult match_level(const float* d0, const uint8_t* mask, int H, int W, int lh
     for (size_t t = 0; t < low.size(); ++t)
         if (cand[t].size() > 1 && low[t] != cand[t][0]) ++res.other_choice;
     bilinear_resize(low.data(), lh, lw, up.data(), H, W);
-    res.max_err = max_abs_diff(up.data(), ref, up.size());
+    res.max_err = max_diff(up.data(), ref, up.size());
     return res;
 }
 
@@ -98,24 +104,25 @@ TEST_CASE("prompt: drivingdepth-tiny packed_sparse_depth (tie-tolerant, masks ex
     REQUIRE(got.size() == ref.size());
 
     double d0_err = 0, m_err[4] = {0, 0, 0, 0}, d_err[4] = {0, 0, 0, 0};
-    int tied = 0, other = 0;
+    int tied = 0, other = 0, not_first = 0;
     for (int s = 0; s < S; ++s) {
         const float* g = got.data() + size_t(s) * 8 * hw;
         const float* e = ref.data() + size_t(s) * 8 * hw;
-        d0_err = std::max(d0_err, max_abs_diff(g, e, hw));
-        for (int l = 0; l < 4; ++l) m_err[l] = std::max(m_err[l], max_abs_diff(g + (4 + l) * hw, e + (4 + l) * hw, hw));
+        d0_err = std::max(d0_err, max_diff(g, e, hw));
+        for (int l = 0; l < 4; ++l) m_err[l] = std::max(m_err[l], max_diff(g + (4 + l) * hw, e + (4 + l) * hw, hw));
         std::vector<uint8_t> mask(hw);
         for (size_t k = 0; k < hw; ++k) mask[k] = sparse[s * hw + k] > 0;
         for (int l = 1; l < 4; ++l) {
             const TieResult r = match_level(g, mask.data(), H, W, H >> l, W >> l, e + l * hw);
             d_err[l] = std::max(d_err[l], r.max_err);
-            tied += r.tied, other += r.other_choice;
+            tied += r.tied, other += r.other_choice, not_first += r.not_first;
         }
     }
-    MESSAGE("d0 max abs err " << d0_err << "; masks m0..m3 max abs err " << m_err[0] << ", " << m_err[1] << ", "
+    MESSAGE("max |err| / max(1, |ref|): d0 " << d0_err << "; masks m0..m3 " << m_err[0] << ", " << m_err[1] << ", "
                               << m_err[2] << ", " << m_err[3] << "; d1..d3 after tie matching " << d_err[1] << ", "
                               << d_err[2] << ", " << d_err[3] << "; " << tied << " tied low-res pixels, " << other
                               << " where the fixture took another equidistant candidate");
+    CHECK(not_first == 0);
     CHECK(d0_err <= 1e-6);
     CHECK(m_err[0] == 0.0);  // the exact 0/1 mask
     for (int l = 1; l < 4; ++l) {

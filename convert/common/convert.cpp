@@ -73,7 +73,6 @@ void reconcile_parts(HParams& hp, const Checkpoint& ck, ConvertReport& r, FILE* 
     const size_t dd_parts = count_with_prefix(ck, "adapter.") + count_with_prefix(ck, "pixscale_head.");
     if ((hp.adapter.present || hp.pixscale_head.present) && dd_parts == 0) {
         hp.adapter = AdapterParams{};
-        hp.adapter.present = false;
         hp.pixscale_head = DptParams{};
         note(r, log, "the checkpoint has no adapter or pixel-scale head tensors: writing a plain DA3-nested model "
                      "(S_pix = 1)");

@@ -30,7 +30,7 @@ NetworkInputs make_network_inputs(Graph& g, const HParams& hp, const ClipShape& 
     NetworkInputs in;
     in.images = g.input(DType::F32, c.W, c.H, 3, c.S(), "images");
     if (hp.cam_enc.present) in.pose = g.input(DType::F32, 9, c.S(), 1, 1, "pose_encoding");
-    if (hp.adapter.present) in.sp_depth = g.input(DType::F32, c.W, c.H, hp.adapter.prompt_channels, c.S(), "sp_depth");
+    if (hp.has_drivingdepth()) in.sp_depth = g.input(DType::F32, c.W, c.H, hp.adapter.prompt_channels, c.S(), "sp_depth");
     return in;
 }
 
@@ -86,7 +86,7 @@ NetworkOutputs build_network(GraphWeights& w, const HParams& hp, const NetworkIn
     name("anyview.prior_depth_conf", prior.conf);
 
     // Adapter + pixel-scale head (DrivingDepth only).
-    if (hp.has_drivingdepth()) {
+    if (hp.has_drivingdepth() && opt.adapter) {
         if (!in.sp_depth || !cam_tok) fail("the DrivingDepth adapter needs the LiDAR prompt and camera tokens");
         w.graph().set_stage("adapter");
         Tensor* depth_tokens = nullptr;

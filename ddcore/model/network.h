@@ -25,6 +25,7 @@ struct NetworkInputs {
 struct NetworkOptions {
     bool metric_depth = false;  // also compute the metric branch's depth (DD needs only sky)
     bool camera_decoder = false;// run the official camera decoder (DA3 nested mode)
+    bool adapter = true;        // run adapter + pixel-scale head when the model has them
     bool intermediates = false; // name every intermediate in NetworkOutputs::named (parity tests)
     // Full-resolution work (depth encoder, DPT heads) runs this many images at a time, so its
     // big maps (e.g. 128 × 280 × 504 per image) never exist for the whole clip at once.

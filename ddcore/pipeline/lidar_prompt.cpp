@@ -12,7 +12,8 @@ namespace dd {
 namespace {
 
 // PyTorch's linear-interpolation taps for one axis (align_corners = False, no scale given):
-// src = ratio·(dst + 0.5) − 0.5 clamped at 0, ratio = in/out, all in float32.
+// ratio = in/out in float32, src = ratio·(dst + 0.5) − 0.5 clamped at 0 in double (PyTorch's
+// acc_type of float), the weights stored as float32.
 struct Taps {
     std::vector<int> i0, i1;
     std::vector<float> l0, l1;
@@ -27,10 +28,9 @@ Taps linear_taps(int in, int out) {
             t.i0[d] = t.i1[d] = d, t.l0[d] = 1.0f, t.l1[d] = 0.0f;
             continue;
         }
-        float src = ratio * (float(d) + 0.5f) - 0.5f;
-        if (src < 0) src = 0;
-        const int i0 = std::min(int(std::floor(src)), in - 1);
-        const float l1 = std::min(std::max(src - float(i0), 0.0f), 1.0f);
+        const double src = std::max(double(ratio) * (d + 0.5) - 0.5, 0.0);
+        const int i0 = std::min(int(src), in - 1);
+        const float l1 = float(std::min(std::max(src - i0, 0.0), 1.0));
         t.i0[d] = i0;
         t.i1[d] = i0 + (i0 < in - 1 ? 1 : 0);
         t.l1[d] = l1;

@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <numeric>
 
 #include "pipeline/masked_resize.h"
 #include "tensor/error.h"
@@ -24,24 +23,35 @@ Signed sign_step(float x, float y) {
 }
 float ratio(Signed s) { return s.y / std::max(s.x, kEps); }
 
-// p[k] = sum of v[order[0..k)], Neumaier-compensated so long sums stay accurate.
-std::vector<double> prefix_sums(const std::vector<float>& v, const std::vector<int32_t>& order) {
-    std::vector<double> p(order.size() + 1, 0.0);
-    double s = 0, c = 0;
-    for (size_t k = 0; k < order.size(); ++k) {
-        const double x = v[order[k]], t = s + x;
-        c += std::fabs(s) >= std::fabs(x) ? (s - t) + x : (x - t) + s;
-        s = t;
-        p[k + 1] = s + c;
-    }
-    return p;
-}
+// A ratio or kink with the slope weights of its term, sorted by key.
+struct Kink {
+    float key, wx, wy;
+};
 
-std::vector<int32_t> sorted_order(const std::vector<float>& key) {
-    std::vector<int32_t> o(key.size());
-    std::iota(o.begin(), o.end(), 0);
-    std::sort(o.begin(), o.end(), [&](int32_t a, int32_t b) { return key[a] < key[b]; });
-    return o;
+// Sorted keys plus prefix sums px[k], py[k] of wx, wy over the first k entries, Neumaier-
+// compensated so long sums keep the objective's small differences.
+struct SortedKinks {
+    std::vector<float> key;
+    std::vector<double> px, py;
+};
+
+SortedKinks sort_kinks(std::vector<Kink>& v) {
+    std::sort(v.begin(), v.end(), [](const Kink& a, const Kink& b) { return a.key < b.key; });
+    SortedKinks s;
+    s.key.resize(v.size());
+    s.px.assign(v.size() + 1, 0.0), s.py.assign(v.size() + 1, 0.0);
+    double sx = 0, cx = 0, sy = 0, cy = 0;
+    auto add = [](double& sum, double& comp, double x) {
+        const double t = sum + x;
+        comp += std::fabs(sum) >= std::fabs(x) ? (sum - t) + x : (x - t) + sum;
+        sum = t;
+    };
+    for (size_t k = 0; k < v.size(); ++k) {
+        s.key[k] = v[k].key;
+        add(sx, cx, v[k].wx), add(sy, cy, v[k].wy);
+        s.px[k + 1] = sx + cx, s.py[k + 1] = sy + cy;
+    }
+    return s;
 }
 
 } // namespace
@@ -68,16 +78,15 @@ RoeFit truncated_l1_scale(const float* x_in, const float* y_in, const float* w_i
     if (m > size_t(INT32_MAX)) fail("ROE scale fit: too many valid samples (%zu)", m);
 
     // Term i is min(trunc, |a·wx − wy|): linear on [B, C] around the ratio A, constant outside.
-    std::vector<float> A(m), B(m), C(m);
+    std::vector<Kink> ka(m), kb(m), kc(m);
+    double x_total = 0, y_total = 0;
     for (size_t k = 0; k < m; ++k) {
-        A[k] = y[k] / std::max(x[k], kEps);
-        B[k] = (wy[k] - trunc) / std::max(wx[k], kEps);
-        C[k] = (wy[k] + trunc) / std::max(wx[k], kEps);
+        ka[k] = {y[k] / std::max(x[k], kEps), wx[k], wy[k]};
+        kb[k] = {(wy[k] - trunc) / std::max(wx[k], kEps), wx[k], wy[k]};
+        kc[k] = {(wy[k] + trunc) / std::max(wx[k], kEps), wx[k], wy[k]};
+        x_total += wx[k], y_total += std::fabs(wy[k]);
     }
-    const std::vector<int32_t> oa = sorted_order(A), ob = sorted_order(B), oc = sorted_order(C);
-    const std::vector<double> xa = prefix_sums(wx, oa), ya = prefix_sums(wy, oa);
-    const std::vector<double> xb = prefix_sums(wx, ob), yb = prefix_sums(wy, ob);
-    const std::vector<double> xc = prefix_sums(wx, oc), yc = prefix_sums(wy, oc);
+    const SortedKinks A = sort_kinks(ka), B = sort_kinks(kb), C = sort_kinks(kc);
 
     // Walk the distinct ratios upwards; (b_lt, b_le, c_lt, c_le) count kinks < a and <= a.
     struct Minimum {
@@ -87,21 +96,21 @@ RoeFit truncated_l1_scale(const float* x_in, const float* y_in, const float* w_i
     std::vector<Minimum> minima;
     size_t b_lt = 0, b_le = 0, c_lt = 0, c_le = 0;
     for (size_t g0 = 0; g0 < m;) {
-        const float a = A[oa[g0]];
+        const float a = A.key[g0];
         size_t g1 = g0;
-        while (g1 < m && A[oa[g1]] == a) ++g1;
-        while (b_lt < m && B[ob[b_lt]] < a) ++b_lt;
-        while (b_le < m && B[ob[b_le]] <= a) ++b_le;
-        while (c_lt < m && C[oc[c_lt]] < a) ++c_lt;
-        while (c_le < m && C[oc[c_le]] <= a) ++c_le;
+        while (g1 < m && A.key[g1] == a) ++g1;
+        while (b_lt < m && B.key[b_lt] < a) ++b_lt;
+        while (b_le < m && B.key[b_le] <= a) ++b_le;
+        while (c_lt < m && C.key[c_lt] < a) ++c_lt;
+        while (c_le < m && C.key[c_le] <= a) ++c_le;
         // Slope contribution of term i: wx·(2[A<a] − [B<a] − [C<a]), i.e. −wx on (B, A), +wx on (A, C).
-        const double left = 2 * xa[g0] - xb[b_lt] - xc[c_lt];
-        const double right = 2 * xa[g1] - xb[b_le] - xc[c_le];
+        const double left = 2 * A.px[g0] - B.px[b_lt] - C.px[c_lt];
+        const double right = 2 * A.px[g1] - B.px[b_le] - C.px[c_le];
         if (left < 0 && right >= 0) {
             // f(a): trunc for a <= B or a >= C; a·wx − wy for A <= a < C; wy − a·wx for B < a < A.
             const double ad = a;
-            const double f = double(trunc) * double((m - b_lt) + c_le) + 2 * (ad * xa[g1] - ya[g1]) -
-                             (ad * xc[c_le] - yc[c_le]) - (ad * xb[b_lt] - yb[b_lt]);
+            const double f = double(trunc) * double((m - b_lt) + c_le) + 2 * (ad * A.px[g1] - A.py[g1]) -
+                             (ad * C.px[c_le] - C.py[c_le]) - (ad * B.px[b_lt] - B.py[b_lt]);
             minima.push_back({a, f});
         }
         g0 = g1;
@@ -128,7 +137,10 @@ RoeFit truncated_l1_scale(const float* x_in, const float* y_in, const float* w_i
 
     // The prefix-sum f has rounding noise from cancellation; re-evaluate the best few exactly.
     std::sort(minima.begin(), minima.end(), [](const Minimum& p, const Minimum& q) { return p.f < q.f; });
-    const double tol = 1e-6 * std::max(1.0, std::fabs(minima[0].f));
+    // Bound on the prefix-sum f's rounding error: a few hundred ulps of the largest partial sums.
+    double a_max = 0;
+    for (const Minimum& q : minima) a_max = std::max(a_max, std::fabs(double(q.a)));
+    const double tol = 256 * 2.220446e-16 * (a_max * x_total + y_total + double(trunc) * double(m));
     size_t n_refine = 1;
     while (n_refine < std::min(minima.size(), kRefine) && minima[n_refine].f <= minima[0].f + tol) ++n_refine;
     std::vector<float> values(n_refine);

@@ -28,8 +28,8 @@ struct StageStats {
 
 struct ComputeOptions {
     // Called after each node; returning false cancels the run (compute then throws dd::Error
-    // "cancelled"). done counts finished nodes out of total.
-    std::function<bool(int done, int total)> progress;
+    // "cancelled"). done counts finished nodes out of total; stage indexes Graph::stages().
+    std::function<bool(int done, int total, int stage)> progress;
     bool profile = false;  // collect OpStats (adds a clock read per node)
 };
 

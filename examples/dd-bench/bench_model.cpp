@@ -102,7 +102,7 @@ int bench_model(const std::vector<std::string>& args) {
     ComputeOptions opt;
     opt.profile = true;
     int last_pct = -1;
-    opt.progress = [&](int done, int total) {
+    opt.progress = [&](int done, int total, int) {
         const int pct = 100 * done / total;
         if (pct / 10 != last_pct / 10) std::fprintf(stderr, "\r  running: %3d%%", pct);
         last_pct = pct;

@@ -17,6 +17,7 @@
 #include "model/cam_enc.h"
 #include "model/network.h"
 #include "pipeline/da3_nested.h"
+#include "pipeline/postprocess.h"
 #include "tensor/backend.h"
 #include "tensor/error.h"
 #include "tensor/gguf.h"
@@ -102,7 +103,7 @@ int run(const Options& o) {
     backend->compute(g);
 
     std::vector<Row> rows;
-    auto compare = [&](const std::string& name, const std::vector<float>& ours) {
+    auto compare = [&](const std::string& name, const std::vector<float>& ours, double tol) {
         const std::vector<float> ref = expected->to_floats(name);
         Row r{name, expected->get(name).shape_str(), 0, 0, false};
         if (ref.size() != ours.size()) {
@@ -118,16 +119,16 @@ int run(const Options& o) {
             r.abs_err = num;
             r.rel_err = finite ? num / den : INFINITY;
         }
-        r.ok = r.rel_err <= o.tol;
+        r.ok = r.rel_err <= tol;
         rows.push_back(r);
     };
-    if (!pose.empty() && expected->find("cam_enc.pose_encoding")) compare("cam_enc.pose_encoding", pose);
+    if (!pose.empty() && expected->find("cam_enc.pose_encoding")) compare("cam_enc.pose_encoding", pose, o.tol);
     for (const SafetensorsTensor& e : expected->tensors()) {
         auto it = net.named.find(e.name);
         if (it == net.named.end()) continue;
         std::vector<float> ours(size_t(it->second->nelements()));
         backend->read(it->second, ours.data());
-        compare(e.name, ours);
+        compare(e.name, ours, o.tol);
     }
     // Official DA3 nested post-processing (fixtures of the official code).
     auto read_all = [&](Tensor* t) {
@@ -150,25 +151,63 @@ int run(const Options& o) {
         di.sky_threshold = hp.pre.sky_threshold;
         const Da3NestedResult r = da3_nested_postprocess(di);
         auto bytes = [](const std::vector<unsigned char>& m) { return std::vector<float>(m.begin(), m.end()); };
-        compare("anyview.pred_extrinsics", r.pred_extrinsics);
-        compare("anyview.pred_intrinsics", r.intrinsics);
-        compare("metric.depth_scaled", r.metric_depth_scaled);
-        compare("align.median_conf", {r.median_conf});
-        compare("align.mask", bytes(r.align_mask));
-        compare("align.scale_factor", {r.scale});
-        compare("nested.sky_max_depth", {r.sky_fill});
-        compare("output.depth", r.depth);
-        compare("output.depth_conf", r.depth_conf);
-        compare("output.extrinsics", r.extrinsics);
-        compare("output.intrinsics", r.intrinsics);
-        compare("output.scale_factor", {r.scale});
+        compare("anyview.pred_extrinsics", r.pred_extrinsics, o.tol);
+        compare("anyview.pred_intrinsics", r.intrinsics, o.tol);
+        compare("metric.depth_scaled", r.metric_depth_scaled, o.tol);
+        compare("align.median_conf", {r.median_conf}, o.tol);
+        compare("align.mask", bytes(r.align_mask), o.tol);
+        compare("align.scale_factor", {r.scale}, o.tol);
+        compare("nested.sky_max_depth", {r.sky_fill}, o.tol);
+        compare("output.depth", r.depth, o.tol);
+        compare("output.depth_conf", r.depth_conf, o.tol);
+        compare("output.extrinsics", r.extrinsics, o.tol);
+        compare("output.intrinsics", r.intrinsics, o.tol);
+        compare("output.scale_factor", {r.scale}, o.tol);
+    }
+    // DrivingDepth post-processing: ROE global scale to the LiDAR, sky fill.
+    if (net.pix_scale && expected->find("roe.scale")) {
+        const auto depth = read_all(net.prior_depth), conf = read_all(net.prior_conf);
+        const auto scale = read_all(net.pix_scale), sky = read_all(net.sky);
+        const auto lidar = inputs->to_floats("sparse_depth");
+        NestedInputs ni;
+        ni.prior_depth = depth.data();
+        ni.pix_scale = scale.data();
+        ni.prior_conf = conf.data();
+        ni.sky = sky.data();
+        ni.lidar = lidar.data();
+        ni.n_images = clip.S();
+        ni.height = clip.H;
+        ni.width = clip.W;
+        PostprocessOptions po;
+        po.sky_threshold = hp.pre.sky_threshold;
+        po.sky_cap = hp.pre.sky_cap;
+        po.lidar_min = hp.pre.roe_lidar_min;
+        po.roe.resolution = hp.pre.roe_resolution;
+        po.roe.truncation = hp.pre.roe_truncation;
+        const NestedOutputs r = postprocess_nested(ni, po);
+        // Values after s_g get 2e-4: the fixture README admits the neighbouring ROE candidate.
+        const double after_sg = std::max(o.tol, 2e-4);
+        std::vector<float> non_sky(r.sky_mask.size());
+        for (size_t i = 0; i < non_sky.size(); ++i) non_sky[i] = r.sky_mask[i] ? 0.0f : 1.0f;
+        compare("nested.non_sky_mask", non_sky, 0);
+        compare("roe.align_mask", std::vector<float>(r.align_mask.begin(), r.align_mask.end()), 0);
+        compare("roe.scale", {r.roe.scale}, after_sg);
+        compare("roe.loss", {r.roe.loss}, after_sg);
+        compare("nested.sky_max_depth", {r.sky_depth}, after_sg);
+        compare("output.depth", r.depth, after_sg);
+        compare("output.depth_conf", r.depth_conf, o.tol);
+        compare("output.org_depth", r.org_depth, after_sg);
+        compare("output.sky_mask", std::vector<float>(r.sky_mask.begin(), r.sky_mask.end()), 0);
+        compare("output.scale_factor", {r.roe.scale}, after_sg);
+        std::printf("ROE: s_g %.7f at sample %lld (fixture: %.7f at %lld), %lld valid samples\n", r.roe.scale,
+                    (long long)r.roe.index, expected->to_floats("roe.scale")[0],
+                    (long long)expected->to_floats("roe.index")[0], (long long)r.roe.n_valid);
     }
     int failed = 0;
     std::printf("| tensor | shape | max abs err | rel err | |\n|---|---|---:|---:|---|\n");
     for (const Row& r : rows) {
         failed += !r.ok;
-        if (o.verbose || !r.ok || true)
-            std::printf("| %s | %s | %.3g | %.3g | %s |\n", r.name.c_str(), r.shape.c_str(), r.abs_err, r.rel_err,
+        std::printf("| %s | %s | %.3g | %.3g | %s |\n", r.name.c_str(), r.shape.c_str(), r.abs_err, r.rel_err,
                         r.ok ? "ok" : "FAIL");
     }
     std::printf("\n%s: %zu tensors compared, %d over tolerance %.1g; activation arena %.1f MB (%.1f MB without reuse)\n",

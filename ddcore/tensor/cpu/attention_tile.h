@@ -5,10 +5,12 @@
 //
 // Layout: the kernel works transposed, vectorised over the query rows of the tile. With
 // Qt[c][i] (the tile's queries, packed once), scores S[j][i] = sum_c K[j][c] * Qt[c][i] take K
-// elements as broadcast scalars straight from the caller's (strided) rows, the row max / sum
-// of the online softmax are plain vertical vector ops, and Ot[c][i] += V[j][c] * P[j][i] again
-// broadcasts from V's rows. So K and V are never packed or transposed; only Q (once per tile)
-// and O (once at the end) are.
+// elements as broadcast scalars straight from K's rows (any stride), the row max / sum of the
+// online softmax are plain vertical vector ops, and Ot[c][i] += V[j][c] * P[j][i] again
+// broadcasts from V's rows. So K and V are never transposed; only Q (once per tile) and O
+// (once at the end) are. (The driver may still copy strided K/V rows densely, for the TLB.)
+// Per key tile the register blocks do RK*C (S) and RD*C (O) FMAs per load group, and nothing
+// of size lq x lk exists: S is one BC x BR tile.
 //
 // V must provide: vec, W (lanes), C (vectors per query tile), BC (keys per key tile), RK (keys
 // per S register block), RD (dims per O register block), and static zero, load, store, bcast,

@@ -118,10 +118,8 @@ void run_tile(const PanelContext& ctx, TileArgs& t, int64_t i, int64_t j0) {
     const int nr = kern.nr;
     t.row_init = out.row_bias ? out.row_bias + i : nullptr;
 
-    const int64_t first = out.cols->offset(j0);
-    const int64_t last = j0 + nr <= ctx.n ? out.cols->offset(j0 + nr - 1) : -1;
-    if (first >= 0 && last == first + nr - 1) {
-        t.c = out.base + i * out.ldc + first;
+    if (j0 + nr <= ctx.n && out.cols->run(j0) >= nr) {
+        t.c = out.base + i * out.ldc + out.cols->offset(j0);
         t.ldc = out.ldc;
         t.col_init = out.col_bias ? out.col_bias + j0 : nullptr;
         kern.tile(t);
@@ -235,7 +233,7 @@ void override_blocking(int64_t mc, int64_t kc, int64_t nc, int64_t sweep) {
     g_sweep = sweep;
 }
 
-Kernel active_kernel() {
+Kernel active_kernel(int64_t K) {
     Kernel k;
     switch (active_isa()) {
 #if defined(DD_ARCH_X86)
@@ -251,6 +249,8 @@ Kernel active_kernel() {
     if (g_kc > 0) k.kc = round_up(g_kc, 32);
     if (g_nc > 0) k.nc = round_up(g_nc, k.nr);
     if (g_sweep > 0) k.sweep = round_up(g_sweep, k.nr);
+    const int64_t blocks = std::max<int64_t>(1, (K + k.kc - 1) / k.kc);
+    k.kc = std::min(k.kc, round_up((K + blocks - 1) / blocks, 32));
     return k;
 }
 

@@ -85,6 +85,9 @@ class ColumnMap {
 public:
     virtual ~ColumnMap() = default;
     virtual int64_t offset(int64_t j) const = 0;  // -1: discard column j
+    // How many columns from j on (j included) sit at offsets offset(j), offset(j) + 1, ...
+    // (0 if column j is discarded). Tiles within such a run are written in place.
+    virtual int64_t run(int64_t j) const = 0;
 };
 
 struct PanelOutput {
@@ -118,8 +121,9 @@ void prepack_a(const Kernel& kern, int nth, const RowSource& a, int64_t M, int64
 void gemm_panel(const Kernel& kern, int nth, const ASource& a, int64_t M, int64_t K,
                 PanelB& b, int64_t n, const PanelOutput& out, Workspace& ws);
 
-// Micro-kernel and blocking of the active ISA.
-Kernel active_kernel();
+// Micro-kernel and blocking of the active ISA for products of depth K: kc is evened out so the
+// k blocks are of similar size (1152 = 3 x 384 rather than 512 + 512 + 128).
+Kernel active_kernel(int64_t K);
 // Tuning hook for tests and timing: overrides the blocking of every kernel (0 keeps the default).
 void override_blocking(int64_t mc, int64_t kc, int64_t nc, int64_t sweep = 0);
 

@@ -4,6 +4,7 @@
 #include <omp.h>
 
 #include <algorithm>
+#include <cstdint>
 
 #include "../error.h"
 #include "../quant.h"
@@ -37,6 +38,7 @@ private:
 class SameColumns : public gemm::ColumnMap {
 public:
     int64_t offset(int64_t j) const override { return j; }
+    int64_t run(int64_t j) const override { return INT64_MAX - j; }
 };
 
 void check_args(int64_t M, int64_t N, int64_t K, const float* x, int64_t ldx, const void* w,
@@ -89,7 +91,7 @@ void matmul(int64_t M, int64_t N, int64_t K, const float* x, int64_t ldx, const 
     if (M == 0 || N == 0) return;
     if (K == 0) return fill_bias(M, N, bias, y, ldy);
 
-    const gemm::Kernel kern = gemm::active_kernel();
+    const gemm::Kernel kern = gemm::active_kernel(K);
     const gemm::RowSource wsrc{w, dtype_row_bytes(wtype, K), wtype};
     if (M < kFewRows) return few_rows(kern, M, N, K, x, ldx, wsrc, bias, y, ldy);
 

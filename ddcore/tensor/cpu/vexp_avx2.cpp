@@ -18,7 +18,11 @@ static void apply(F f, const float* x, float* y, int64_t n) {
     }
 }
 
-void exp_avx2(const float* x, float* y, int64_t n) { apply([](__m256 v) { return fast_exp(v); }, x, y, n); }
-void exp2_avx2(const float* x, float* y, int64_t n) { apply([](__m256 v) { return fast_exp2(v); }, x, y, n); }
+void exp_avx2(const float* x, float* y, int64_t n) {
+    apply([](__m256 v) { return fast_exp(v); }, x, y, n);
+}
+void exp2_avx2(const float* x, float* y, int64_t n) {
+    apply([](__m256 v) { return fast_exp2(v); }, x, y, n);
+}
 
 } // namespace dd::cpu::vexp

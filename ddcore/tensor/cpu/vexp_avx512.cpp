@@ -14,7 +14,11 @@ static void apply(F f, const float* x, float* y, int64_t n) {
     }
 }
 
-void exp_avx512(const float* x, float* y, int64_t n) { apply([](__m512 v) { return fast_exp(v); }, x, y, n); }
-void exp2_avx512(const float* x, float* y, int64_t n) { apply([](__m512 v) { return fast_exp2(v); }, x, y, n); }
+void exp_avx512(const float* x, float* y, int64_t n) {
+    apply([](__m512 v) { return fast_exp(v); }, x, y, n);
+}
+void exp2_avx512(const float* x, float* y, int64_t n) {
+    apply([](__m512 v) { return fast_exp2(v); }, x, y, n);
+}
 
 } // namespace dd::cpu::vexp

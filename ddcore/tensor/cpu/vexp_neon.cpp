@@ -18,7 +18,11 @@ static void apply(F f, const float* x, float* y, int64_t n) {
     }
 }
 
-void exp_neon(const float* x, float* y, int64_t n) { apply([](float32x4_t v) { return fast_exp(v); }, x, y, n); }
-void exp2_neon(const float* x, float* y, int64_t n) { apply([](float32x4_t v) { return fast_exp2(v); }, x, y, n); }
+void exp_neon(const float* x, float* y, int64_t n) {
+    apply([](float32x4_t v) { return fast_exp(v); }, x, y, n);
+}
+void exp2_neon(const float* x, float* y, int64_t n) {
+    apply([](float32x4_t v) { return fast_exp2(v); }, x, y, n);
+}
 
 } // namespace dd::cpu::vexp

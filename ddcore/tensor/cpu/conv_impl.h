@@ -1,0 +1,26 @@
+// Internal pieces shared by the convolution files: the weights as a GEMM operand and the two
+// ways of feeding the image to the GEMM (see conv.cpp for the overview).
+#pragma once
+#include <cstdint>
+
+#include "gemm.h"
+#include "kernels.h"
+
+namespace dd::cpu::conv {
+
+// The weights (cout rows of cin*kh*kw) as the A operand, packed once per call when small.
+struct WeightOperand {
+    gemm::ASource src;
+    gemm::AlignedBuffer packed;
+    WeightOperand(const gemm::Kernel& kern, int nth, const void* w, DType type, int64_t rows,
+                  int64_t k);
+};
+
+// Stride 1 in both directions: B read straight from the image (conv_stride1.cpp).
+void conv_stride1(const Conv2dShape& s, const float* in, const WeightOperand& wt,
+                  const float* bias, float* out, const gemm::Kernel& kern, int nth);
+// Any stride: im2col one panel at a time (conv_im2col.cpp).
+void conv_im2col(const Conv2dShape& s, const float* in, const WeightOperand& wt,
+                 const float* bias, float* out, const gemm::Kernel& kern, int nth);
+
+} // namespace dd::cpu::conv

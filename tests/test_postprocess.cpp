@@ -1,0 +1,138 @@
+// Nested post-processing against drivingdepth-tiny: from the fixture's own D_prior, S_pix,
+// confidence, metric sky and raw LiDAR to nested.* and output.* (sky mask, ROE mask, s_g,
+// depth, org_depth, sky fill, confidence).
+#include <doctest/doctest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <iomanip>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "pipeline/postprocess.h"
+#include "tensor/error.h"
+#include "tensor/safetensors.h"
+#include "test_util.h"
+
+using namespace dd;
+
+namespace {
+
+double max_rel(const std::vector<float>& a, const std::vector<float>& b) {
+    REQUIRE(a.size() == b.size());
+    double m = 0;
+    for (size_t i = 0; i < a.size(); ++i)
+        m = std::max(m, std::fabs(double(a[i]) - double(b[i])) / std::max(1e-30, std::fabs(double(b[i]))));
+    return m;
+}
+
+size_t count_diff(const std::vector<uint8_t>& a, const std::vector<float>& b) {
+    REQUIRE(a.size() == b.size());
+    size_t n = 0;
+    for (size_t i = 0; i < a.size(); ++i) n += float(a[i]) != b[i];
+    return n;
+}
+
+} // namespace
+
+TEST_CASE("postprocess: drivingdepth-tiny nested.* and output.*") {
+    auto in = SafetensorsFile::open(ddtest::data_dir() + "/drivingdepth-tiny/inputs.safetensors");
+    auto ex = SafetensorsFile::open(ddtest::data_dir() + "/drivingdepth-tiny/expected.safetensors");
+    const std::vector<float> prior = ex->to_floats("anyview.prior_depth"), pix = ex->to_floats("anyview.pix_scale");
+    const std::vector<float> conf = ex->to_floats("anyview.prior_depth_conf"), sky = ex->to_floats("metric.sky");
+    const std::vector<float> lidar = in->to_floats("sparse_depth");
+
+    NestedInputs ni;
+    ni.prior_depth = prior.data(), ni.pix_scale = pix.data(), ni.prior_conf = conf.data();
+    ni.sky = sky.data(), ni.lidar = lidar.data();
+    ni.n_images = 12, ni.height = 42, ni.width = 70;
+    const NestedOutputs out = postprocess_nested(ni);
+
+    const std::vector<float> non_sky = ex->to_floats("nested.non_sky_mask");
+    std::vector<uint8_t> non_sky_got(out.sky_mask.size());
+    for (size_t i = 0; i < non_sky_got.size(); ++i) non_sky_got[i] = !out.sky_mask[i];
+    CHECK(count_diff(non_sky_got, non_sky) == 0);
+    CHECK(count_diff(out.sky_mask, ex->to_floats("output.sky_mask")) == 0);
+    CHECK(count_diff(out.align_mask, ex->to_floats("roe.align_mask")) == 0);
+
+    const double e_dc = max_rel(out.depth_corrected, ex->to_floats("anyview.depth_corrected"));
+    const float e_scale = ex->to_floats("output.scale_factor")[0];
+    const float e_sky = ex->to_floats("nested.sky_max_depth")[0];
+    const double e_depth = max_rel(out.depth, ex->to_floats("output.depth"));
+    const double e_org = max_rel(out.org_depth, ex->to_floats("output.org_depth"));
+    const double e_conf = max_rel(out.depth_conf, ex->to_floats("output.depth_conf"));
+    MESSAGE(std::setprecision(9) << "s_g " << out.roe.scale << " (expected " << e_scale << ", index " << out.roe.index
+                                 << "), sky depth " << out.sky_depth << " (expected " << e_sky << "); max rel err: D_c "
+                                 << e_dc << ", depth " << e_depth << ", org_depth " << e_org << ", depth_conf " << e_conf);
+    CHECK(e_dc <= 1e-6);
+    // rtol 2e-4 after s_g admits the neighbouring ROE candidate (fixture README).
+    CHECK(std::fabs(out.roe.scale - e_scale) <= 2e-4 * e_scale);
+    CHECK(std::fabs(out.sky_depth - e_sky) <= 2e-4 * e_sky);
+    CHECK(e_depth <= 2e-4);
+    CHECK(e_org <= 2e-4);
+    CHECK(e_conf == 0.0);
+}
+
+TEST_CASE("postprocess: quantile, cap and sky fill on small inputs") {
+    // 1..101: rank 0.99·100 = 99 (in float32) -> exactly the 100th value.
+    std::vector<float> v(101);
+    for (int i = 0; i < 101; ++i) v[i] = float(101 - i);
+    const std::vector<uint8_t> none(v.size(), 0);
+    CHECK(non_sky_quantile(v.data(), none.data(), int64_t(v.size()), 0.99f) == doctest::Approx(100.0f).epsilon(1e-6));
+
+    // Random values against a full sort with numpy's linear rule; sky pixels are left out.
+    std::mt19937 rng(3);
+    std::uniform_real_distribution<float> u(0.0f, 50.0f);
+    std::vector<float> d(5000);
+    std::vector<uint8_t> sky(d.size());
+    std::vector<float> kept;
+    for (size_t i = 0; i < d.size(); ++i) {
+        d[i] = u(rng), sky[i] = (rng() % 5) == 0;
+        if (!sky[i]) kept.push_back(d[i]);
+    }
+    std::sort(kept.begin(), kept.end());
+    const double pos = double(0.99f) * double(kept.size() - 1);
+    const size_t lo = size_t(pos);
+    const double want = kept[lo] + (pos - double(lo)) * (kept[lo + 1] - kept[lo]);
+    CHECK(non_sky_quantile(d.data(), sky.data(), int64_t(d.size()), 0.99f) == doctest::Approx(want).epsilon(1e-6));
+
+    const std::vector<uint8_t> all(4, 1);
+    CHECK_THROWS_WITH(non_sky_quantile(d.data(), all.data(), 4, 0.99f),
+                      "sky fill: every one of the 4 pixels is sky, so there is no depth to fill it with");
+
+    // A whole clip: D_prior = 1, S_pix = 2, LiDAR = 3·D_c where present -> s_g = 3; the far
+    // non-sky depths are capped at 400 for the sky; confidence 1 in the sky.
+    const int n = 2 * 16 * 16;
+    std::vector<float> prior(n, 1.0f), pix(n, 2.0f), conf(n, 5.0f), skymap(n, 0.0f), lidar(n, 0.0f);
+    for (int i = 0; i < n; ++i) {
+        if (i % 7 == 0) lidar[i] = 6.0f;
+        if (i % 16 < 3) skymap[i] = 0.9f;  // three sky columns
+        if (i % 16 == 15) prior[i] = 500.0f;  // far column: 99th percentile far above the cap
+    }
+    NestedInputs ni;
+    ni.prior_depth = prior.data(), ni.pix_scale = pix.data(), ni.prior_conf = conf.data();
+    ni.sky = skymap.data(), ni.lidar = lidar.data();
+    ni.n_images = 2, ni.height = 16, ni.width = 16;
+    const NestedOutputs out = postprocess_nested(ni);
+    CHECK(out.roe.scale == 3.0f);
+    CHECK(out.sky_depth == 400.0f);
+    for (int i = 0; i < n; ++i) {
+        if (skymap[i] >= 0.3f) {
+            CHECK(out.depth[i] == 400.0f);
+            CHECK(out.depth_conf[i] == 1.0f);
+            CHECK(out.org_depth[i] == 3.0f);  // org_depth is not sky-filled
+        } else {
+            CHECK(out.depth[i] == 3.0f * 2.0f * prior[i]);
+            CHECK(out.depth_conf[i] == 5.0f);
+        }
+    }
+
+    ni.lidar = nullptr;
+    CHECK_THROWS_WITH(postprocess_nested(ni), "post-processing: missing input (LiDAR depth)");
+    ni.lidar = lidar.data();
+    std::fill(lidar.begin(), lidar.end(), 0.0f);
+    CHECK_THROWS_WITH(postprocess_nested(ni),
+                      "ROE global scale: no usable LiDAR sample in the 2 views after masking (LiDAR > 0.2 m outside "
+                      "the sky, positive predicted depth) and the 128x128 resize; cannot fit the metric scale");
+}
