@@ -58,14 +58,43 @@ foreach(src ${DD_CORE_SOURCES})
   endif()
 endforeach()
 
-add_library(ddcore STATIC ${DD_CORE_BUILD_SOURCES})
-target_include_directories(ddcore PUBLIC ${CMAKE_SOURCE_DIR}/ddcore ${CMAKE_SOURCE_DIR}/ddcore/include)
-target_link_libraries(ddcore PUBLIC OpenMP::OpenMP_CXX)
+# Compiled once; linked into the static library (tools, tests) and the shared library (C API
+# users). Everything is hidden except what dd.h marks DD_API, and the shared library's version
+# script exports nothing but dd_* on top of that.
+add_library(ddcore_objects OBJECT ${DD_CORE_BUILD_SOURCES})
+target_include_directories(ddcore_objects PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_SOURCE_DIR}/ddcore> $<BUILD_INTERFACE:${CMAKE_SOURCE_DIR}/ddcore/include>)
+target_link_libraries(ddcore_objects PUBLIC OpenMP::OpenMP_CXX)
+set_target_properties(ddcore_objects PROPERTIES CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON)
 if(DD_ARCH STREQUAL "x86")
-  target_compile_definitions(ddcore PUBLIC DD_ARCH_X86=1)
+  target_compile_definitions(ddcore_objects PUBLIC DD_ARCH_X86=1)
 elseif(DD_ARCH STREQUAL "arm64")
-  target_compile_definitions(ddcore PUBLIC DD_ARCH_ARM64=1)
+  target_compile_definitions(ddcore_objects PUBLIC DD_ARCH_ARM64=1)
 endif()
+
+add_library(ddcore STATIC $<TARGET_OBJECTS:ddcore_objects>)
+target_link_libraries(ddcore PUBLIC ddcore_objects)
+
+add_library(ddcore_shared SHARED $<TARGET_OBJECTS:ddcore_objects>)
+set_target_properties(ddcore_shared PROPERTIES OUTPUT_NAME ddcore VERSION ${PROJECT_VERSION} SOVERSION 0
+  LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
+target_link_libraries(ddcore_shared PRIVATE OpenMP::OpenMP_CXX)
+target_link_options(ddcore_shared PRIVATE -Wl,--version-script=${CMAKE_SOURCE_DIR}/ddcore/api/exports.map -Wl,--no-undefined)
+target_include_directories(ddcore_shared INTERFACE $<INSTALL_INTERFACE:include>)
+
+# ---- install: headers, libraries, pkg-config, CMake package ----------------------------
+include(GNUInstallDirs)
+install(FILES ${CMAKE_SOURCE_DIR}/ddcore/include/dd.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+set_target_properties(ddcore PROPERTIES OUTPUT_NAME ddcore ARCHIVE_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
+install(TARGETS ddcore_shared EXPORT ddcoreTargets LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(FILES $<TARGET_FILE:ddcore> DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(EXPORT ddcoreTargets NAMESPACE ddcore:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/ddcore)
+configure_file(${CMAKE_SOURCE_DIR}/ddcore/api/ddcore.pc.in ${CMAKE_BINARY_DIR}/ddcore.pc @ONLY)
+install(FILES ${CMAKE_BINARY_DIR}/ddcore.pc DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig)
+include(CMakePackageConfigHelpers)
+write_basic_package_version_file(${CMAKE_BINARY_DIR}/ddcoreConfigVersion.cmake COMPATIBILITY SameMajorVersion)
+install(FILES ${CMAKE_SOURCE_DIR}/ddcore/api/ddcoreConfig.cmake ${CMAKE_BINARY_DIR}/ddcoreConfigVersion.cmake
+  DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/ddcore)
 
 # ---- tools -------------------------------------------------------------------------------
 # Converter logic shared by dd-convert and dd-quantize (and their tests).

@@ -42,3 +42,19 @@ if(TARGET dd-convert)
     add_dependencies(${name} dd_test_gguf)
   endforeach()
 endif()
+
+# The C API from plain C99, against the shared library, with warnings as errors.
+add_executable(test_c_api c/test_c_api.c)
+target_include_directories(test_c_api PRIVATE ${CMAKE_SOURCE_DIR}/ddcore/include)
+target_compile_options(test_c_api PRIVATE -std=c99 -pedantic -Wall -Wextra -Werror)
+target_link_libraries(test_c_api PRIVATE ddcore_shared m pthread)
+set_target_properties(test_c_api PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
+add_test(NAME test_c_api COMMAND test_c_api ${CMAKE_BINARY_DIR}/gguf/drivingdepth-tiny-f32.gguf
+         WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})
+if(TARGET dd_test_gguf)
+  add_dependencies(test_c_api dd_test_gguf)
+endif()
+
+# libddcore.so exports the dd_* C API and nothing else.
+add_test(NAME test_exported_symbols
+         COMMAND ${CMAKE_COMMAND} -DLIB=$<TARGET_FILE:ddcore_shared> -P ${CMAKE_CURRENT_SOURCE_DIR}/check_exports.cmake)

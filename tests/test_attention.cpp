@@ -217,7 +217,7 @@ TEST_CASE("attention matches a double-precision reference on every SIMD path") {
                     const double err = max_rel_error(c, B);
                     // Logits near +-80 carry fp32 rounding of the scores (~80 * 2^-24 *
                     // sqrt(dim)) into the exponent, so they cannot meet the plain tolerance.
-                    const double tol = c.q_gain > 1.0f ? 2e-4 : 1e-5;
+                    const double tol = c.q_gain > 1.0f ? 1e-4 : 1e-5;
                     INFO(std::string(isa_name(isa)), " threads ", nt, " budget ", budget, ": ",
                          std::string(c.name), " err ", err);
                     CHECK(err <= tol);
@@ -308,7 +308,7 @@ double ref_exp2(double x) { return std::exp2(x); }
 
 } // namespace
 
-TEST_CASE("fast exp approximations are accurate to ~1 ulp") {
+TEST_CASE("fast exp approximations stay within 2 ulp (measured max ~1.6)") {
     for (const ExpPath& p : exp_paths()) {
         INFO(std::string(p.name));
         // 4M + 3 points: not a multiple of any vector width, so the tails are covered too.

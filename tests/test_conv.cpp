@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "kernel_test_util.h"
+#include "tensor/cpu/gemm.h"
 #include "tensor/cpu/kernels.h"
 #include "tensor/error.h"
 
@@ -99,7 +100,7 @@ TEST_CASE("conv2d matches a direct double-precision convolution") {
     }
 }
 
-TEST_CASE("conv2d over several row bands and large channel counts") {
+TEST_CASE("conv2d on wide images: in-place interior, copied borders, several windows") {
     kt::CpuStateGuard guard;
     std::mt19937 rng(77);
     // 64 channels x 202 padded columns: a band holds far fewer than the 100 output rows.
@@ -110,6 +111,30 @@ TEST_CASE("conv2d over several row bands and large channel counts") {
             cpu::set_threads(nt);
             check_conv(rng, big, DType::F32, true);
             check_conv(rng, conv(1, 64, 100, 200, 3, 1, 1, 1, 1, 0, 0), DType::Q8_0, true);
+            // Wide enough to be read in place, with odd sizes and an uneven kernel.
+            check_conv(rng, conv(2, 3, 9, 150, 5, 3, 3, 1, 1, 1, 1), DType::F32, true);
+            check_conv(rng, conv(1, 2, 7, 131, 3, 5, 3, 1, 1, 2, 1), DType::F32, false);
+            check_conv(rng, conv(3, 4, 3, 129, 2, 3, 2, 1, 1, 0, 1), DType::F16, true);
+        }
+    }
+}
+
+TEST_CASE("conv2d with tiny cache blocks and many output channels") {
+    kt::CpuStateGuard guard;
+    std::mt19937 rng(31);
+    for (cpu::Isa isa : kt::available_isas()) {
+        cpu::set_isa(isa);
+        for (bool tiny : {false, true}) {
+            const cpu::gemm::Kernel k = cpu::gemm::active_kernel(1 << 20);
+            // Several row blocks, k blocks of 32, panels of three strips, sweeps of one strip.
+            if (tiny) cpu::gemm::override_blocking(2 * k.mr, 32, 3 * k.nr, k.nr);
+            for (int nt : {1, 2}) {
+                cpu::set_threads(nt);
+                check_conv(rng, conv(2, 32, 6, 7, 200, 3, 3, 1, 1, 1, 1), DType::Q8_0, true);
+                check_conv(rng, conv(1, 16, 9, 10, 190, 2, 2, 2, 2, 0, 0), DType::Q4_1, true);
+                check_conv(rng, conv(2, 40, 5, 9, 37, 1, 1, 1, 1, 0, 0), DType::F32, false);
+            }
+            cpu::gemm::override_blocking(0, 0, 0, 0);
         }
     }
 }

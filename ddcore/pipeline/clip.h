@@ -28,6 +28,10 @@ struct RawLidar {
     std::vector<float> xyz;           // 3·N
     std::array<float, 16> sensor_to_world{};  // row-major 4×4
     bool present = false;
+    // Optional, one per view: the sensor→camera transform to project with instead of
+    // w2c·sensor_to_world. dd-nuscenes sets it because the reference ignores the ego motion
+    // between the LiDAR and each camera's timestamp (pipeline.md §5.2; docs/clip-json.md).
+    std::vector<std::array<float, 16>> sensor_to_camera;
 };
 
 struct RawClip {

@@ -36,7 +36,7 @@ RunMode choose_mode(const HParams& hp, const ClipData& clip, RunMode requested, 
     const bool lidar = clip.has_lidar(), dd = hp.has_drivingdepth(), cam_dec = hp.cam_dec.present;
     switch (requested) {
     case RunMode::DrivingDepth:
-        if (!dd) fail("mode drivingdepth needs a model with the adapter and pixel-scale head; this one has neither");
+        if (!dd) fail_as(ErrorKind::Model, "mode drivingdepth needs a model with the adapter and pixel-scale head; this one has neither");
         if (!lidar) fail("mode drivingdepth needs LiDAR; the clip has none");
         *reason = "requested";
         return requested;
@@ -45,7 +45,7 @@ RunMode choose_mode(const HParams& hp, const ClipData& clip, RunMode requested, 
         *reason = "requested";
         return requested;
     case RunMode::Da3:
-        if (!cam_dec) fail("mode da3 needs the official camera decoder (cam_dec); this model has none");
+        if (!cam_dec) fail_as(ErrorKind::Model, "mode da3 needs the official camera decoder (cam_dec); this model has none");
         *reason = "requested";
         return requested;
     case RunMode::Auto: break;
@@ -86,7 +86,7 @@ RunResult run_clip(const GgufFile& model, const HParams& hp, const ClipData& cli
     r.H = clip.H;
     r.W = clip.W;
     if (clip.H != hp.pre.image_h || clip.W != hp.pre.image_w)
-        fail("clip is %dx%d but the model runs at %dx%d", clip.W, clip.H, hp.pre.image_w, hp.pre.image_h);
+        fail_as(ErrorKind::Model, "clip is %dx%d but the model runs at %dx%d", clip.W, clip.H, hp.pre.image_w, hp.pre.image_h);
 
     ClipShape shape{clip.T, clip.V, clip.H, clip.W};
     Graph g;
@@ -107,7 +107,7 @@ RunResult run_clip(const GgufFile& model, const HParams& hp, const ClipData& cli
     nopt.metric_depth = r.mode == RunMode::Da3;
     nopt.image_chunk = opt.image_chunk;
     NetworkOutputs net = build_network(weights, hp, in, shape, nopt);
-    if (!net.sky) fail("%s: the model has no metric branch with a sky head", model.path().c_str());
+    if (!net.sky) fail_as(ErrorKind::Model, "%s: the model has no metric branch with a sky head", model.path().c_str());
     for (Tensor* t : {net.prior_depth, net.prior_conf, net.pix_scale, net.pix_conf, net.sky, net.metric_depth, net.cam_pose})
         if (t) g.output(t);
 

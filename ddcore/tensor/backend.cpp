@@ -7,7 +7,7 @@ namespace dd {
 
 std::unique_ptr<Backend> make_backend(const std::string& name, int threads) {
     if (name == "cpu") return std::make_unique<cpu::CpuBackend>(threads);
-    fail("unknown backend '%s' (available: cpu)", name.c_str());
+    fail_as(ErrorKind::Backend, "unknown backend '%s' (available: cpu)", name.c_str());
 }
 
 const char* op_name(Op op) {

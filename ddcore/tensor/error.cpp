@@ -32,4 +32,12 @@ void fail(const char* fmt, ...) {
     throw Error(s);
 }
 
+void fail_as(ErrorKind kind, const char* fmt, ...) {
+    va_list ap;
+    va_start(ap, fmt);
+    std::string s = vformat(fmt, ap);
+    va_end(ap);
+    throw Error(s, kind);
+}
+
 } // namespace dd

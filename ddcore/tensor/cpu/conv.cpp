@@ -6,10 +6,7 @@
 //     time over the pixels of the whole batch, never of a whole image (conv_im2col.cpp).
 //   Transposed k x k, stride k: one matmul over pixels, then a scatter into the k x k blocks.
 // This file checks arguments and holds the entry points.
-#include <omp.h>
-
 #include <algorithm>
-#include <cstring>
 #include <vector>
 
 #include "../error.h"
@@ -90,8 +87,9 @@ void conv_transpose2d_kxk(int64_t batch, int64_t cin, int64_t h, int64_t w, int6
         col_bias.resize(size_t(cols));
         for (int64_t c = 0; c < cols; ++c) col_bias[size_t(c)] = bias[c / (k * k)];
     }
-    // Images per GEMM: enough rows to keep the kernel busy, a bounded temporary.
-    const int64_t chunk = std::clamp<int64_t>((int64_t(16) << 20) / std::max<int64_t>(1, pixels * cols), 1, batch);
+    // Images per GEMM: enough rows to keep the kernel busy, and a temporary small enough to
+    // be still cached when the scatter reads it back.
+    const int64_t chunk = std::clamp<int64_t>((int64_t(4) << 20) / std::max<int64_t>(1, pixels * cols), 1, batch);
     std::vector<float> x(size_t(chunk * pixels * cin)), y(size_t(chunk * pixels * cols));
     const int nth = std::max(1, threads());
     const int64_t oh = h * k, ow = w * k;
@@ -116,8 +114,12 @@ void conv_transpose2d_kxk(int64_t batch, int64_t cin, int64_t h, int64_t w, int6
                     for (int64_t a = 0; a < k; ++a) {
                         float* row = dst + ((i * cout + co) * oh + yy * k + a) * ow;
                         const float* from = y.data() + ((i * pixels + yy * w) * cols + (co * k + a) * k);
-                        for (int64_t xx = 0; xx < w; ++xx)
+                        for (int64_t xx = 0; xx < w; ++xx) {
+                            // The reads stride by a whole row of y: no hardware prefetcher
+                            // follows that, so ask for a few pixels ahead.
+                            if (xx + 6 < w) __builtin_prefetch(from + (xx + 6) * cols);
                             for (int64_t b = 0; b < k; ++b) row[xx * k + b] = from[xx * cols + b];
+                        }
                     }
     }
 }

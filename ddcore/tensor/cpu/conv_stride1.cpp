@@ -4,9 +4,10 @@
 // micro-kernel reads B in place through one offset table.
 //   The interior of each image (windows whose reads stay inside it) is read where it lies;
 //   columns that would wrap around a row edge are computed, dropped, and done by the border
-//   windows instead.
-//   The border frame (top and bottom rows, left and right columns) is read from small
-//   zero-padded copies, which is where the padding comes from.
+//   windows instead. This saves copying the image, which matters when there are few output
+//   channels per input value (e.g. 3x3 128 -> 32 at 280x504).
+//   The border frame (top and bottom rows, left and right columns), and narrow images whole,
+//   are read from zero-padded copies, which is where the padding comes from.
 #include <algorithm>
 #include <cstdint>
 #include <cstring>
@@ -21,6 +22,9 @@ namespace {
 constexpr int64_t kCopyFloats = int64_t(1) << 19;
 // In-place windows are cut into GEMM panels of about this many columns (rows * width).
 constexpr int64_t kPanelColumns = 16384;
+// Narrower images are copied whole: their border windows would be a large share of the
+// strips, and the many small GEMM calls cost more than the copy saves.
+constexpr int64_t kInPlaceMinWidth = 128;
 
 // Output rows [oy0, oy0 + rows) x columns [ox0, ox0 + cols) of one image.
 struct Window {
@@ -64,7 +68,7 @@ std::vector<Window> plan_windows(const Geometry& g, int nr) {
     const int64_t rows_per_panel = std::max<int64_t>(1, kPanelColumns / s.w);
     std::vector<Window> v;
     for (int64_t n = 0; n < s.batch; ++n) {
-        if (ry1 <= ry0 || cx1 <= cx0) {
+        if (ry1 <= ry0 || cx1 <= cx0 || s.w < kInPlaceMinWidth) {
             add_copies(g, v, n, 0, g.oh, 0, g.ow);
             continue;
         }

@@ -46,7 +46,7 @@ void CpuBackend::compute(Graph& g, const ComputeOptions& opt) {
             stage_stats_[size_t(t->stage)].seconds += sec;
             stage_stats_[size_t(t->stage)].flops += node_flops(t);
         }
-        if (opt.progress && !opt.progress(i + 1, total, t->stage)) fail("cancelled");
+        if (opt.progress && !opt.progress(i + 1, total, t->stage)) fail_as(ErrorKind::Cancelled, "cancelled");
     }
 }
 

@@ -40,28 +40,33 @@ void Workspace::reserve(const Kernel& k, int threads) {
 
 // ---- packing -------------------------------------------------------------------------------
 
-void pack_rows(const RowSource& src, int64_t r0, int64_t rows, int64_t k0, int64_t kc, int width,
-               float* dst, float* scratch) {
+void pack_panel(const RowSource& src, int64_t r0, int rows, int width, int64_t k0, int64_t kc,
+                float* dst, float* scratch) {
     const DTypeTraits& tr = dtype_traits(src.type);
     const size_t col_bytes = size_t(k0 / tr.block_size) * tr.block_bytes;
     const auto* base = static_cast<const unsigned char*>(src.data);
-    const float* row[64];  // width <= 64 for every kernel
-    for (int64_t p0 = 0; p0 < rows; p0 += width) {
-        const int have = int(std::min<int64_t>(width, rows - p0));
-        for (int r = 0; r < have; ++r) {
-            const unsigned char* s = base + size_t(r0 + p0 + r) * src.row_bytes + col_bytes;
-            if (src.type == DType::F32) {
-                row[r] = reinterpret_cast<const float*>(s);
-            } else {
-                dequantize_row(src.type, s, scratch + r * kc, kc);
-                row[r] = scratch + r * kc;
-            }
+    const float* row[64];
+    for (int r = 0; r < rows; ++r) {
+        const unsigned char* s = base + size_t(r0 + r) * src.row_bytes + col_bytes;
+        if (src.type == DType::F32) {
+            row[r] = reinterpret_cast<const float*>(s);
+        } else {
+            dequantize_row(src.type, s, scratch + r * kc, kc);
+            row[r] = scratch + r * kc;
         }
-        float* d = dst + p0 * kc;
-        for (int64_t k = 0; k < kc; ++k, d += width) {
-            for (int r = 0; r < have; ++r) d[r] = row[r][k];
-            for (int r = have; r < width; ++r) d[r] = 0.0f;
-        }
+    }
+    for (int64_t k = 0; k < kc; ++k, dst += width) {
+        for (int r = 0; r < rows; ++r) dst[r] = row[r][k];
+        for (int r = rows; r < width; ++r) dst[r] = 0.0f;
+    }
+}
+
+void pack_block(const RowSource& src, int64_t r0, int64_t rows, int mr, int64_t k0, int64_t kc,
+                float* dst, float* scratch) {
+    const RowPanels panels(rows, mr);
+    for (int64_t p = 0; p < panels.count; ++p) {
+        const int h = panels.height(p);
+        pack_panel(src, r0 + panels.start(p), h, h, k0, kc, dst + panels.start(p) * kc, scratch);
     }
 }
 
@@ -78,23 +83,19 @@ const float* PackedPanelB::strip(int64_t j0, const int64_t** offsets) const {
     return buf_ + (j0 / nr_) * kc_ * nr_;
 }
 
-size_t prepacked_size(const Kernel& kern, int64_t M, int64_t K) {
-    return size_t(round_up(M, kern.mr)) * size_t(K);
-}
+size_t prepacked_size(const Kernel&, int64_t M, int64_t K) { return size_t(M) * size_t(K); }
 
 void prepack_a(const Kernel& kern, int nth, const RowSource& a, int64_t M, int64_t K, float* dst) {
-    const int64_t mp = round_up(M, kern.mr), panels = mp / kern.mr;
-    const int64_t k_blocks = (K + kern.kc - 1) / kern.kc;
+    const int64_t mc = std::min(kern.mc, M);
+    const int64_t m_blocks = (M + mc - 1) / mc, k_blocks = (K + kern.kc - 1) / kern.kc;
     AlignedBuffer scratch;
     scratch.get(size_t(nth) * size_t(kern.mr) * size_t(kern.kc));
 #pragma omp parallel for schedule(static) num_threads(nth) if (nth > 1)
-    for (int64_t item = 0; item < k_blocks * panels; ++item) {
-        const int64_t k0 = (item / panels) * kern.kc, p = item % panels;
+    for (int64_t item = 0; item < k_blocks * m_blocks; ++item) {
+        const int64_t k0 = (item / m_blocks) * kern.kc, i0 = (item % m_blocks) * mc;
         const int64_t kc = std::min(kern.kc, K - k0);
-        const int64_t r0 = p * kern.mr;
         float* s = scratch.data() + size_t(omp_get_thread_num()) * size_t(kern.mr * kern.kc);
-        pack_rows(a, r0, std::min<int64_t>(kern.mr, M - r0), k0, kc,
-                  kern.mr, dst + k0 * mp + r0 * kc, s);
+        pack_block(a, i0, std::min(mc, M - i0), kern.mr, k0, kc, dst + k0 * M + i0 * kc, s);
     }
 }
 
@@ -102,7 +103,7 @@ void prepack_a(const Kernel& kern, int nth, const RowSource& a, int64_t M, int64
 
 namespace {
 
-constexpr int kMaxTile = 64 * 64;
+constexpr int kMaxTile = 16 * 64;  // rows x columns of the largest register tile (mr <= 16, nr <= 64)
 
 struct PanelContext {
     const Kernel* kern;
@@ -156,7 +157,7 @@ void gemm_panel(const Kernel& kern, int nth, const ASource& a, int64_t M, int64_
                 int64_t n, const PanelOutput& out, Workspace& ws) {
     if (M <= 0 || n <= 0 || K <= 0) return;
     const int mr = kern.mr, nr = kern.nr;
-    const int64_t mc = std::min(kern.mc, round_up(M, mr));
+    const int64_t mc = std::min(kern.mc, M);
     const int64_t m_blocks = (M + mc - 1) / mc;
     const int64_t strips = (n + nr - 1) / nr;
     // Split the columns too when there are few row blocks, so every thread gets several items.
@@ -164,7 +165,6 @@ void gemm_panel(const Kernel& kern, int nth, const ASource& a, int64_t M, int64_
     const int64_t strips_per_chunk = (strips + chunks - 1) / chunks;
     chunks = (strips + strips_per_chunk - 1) / strips_per_chunk;
     const int64_t items = m_blocks * chunks;
-    const int64_t mp = round_up(M, mr);
     const int64_t sweep_strips = std::max<int64_t>(1, kern.sweep / nr);
     const PanelContext ctx{&kern, &out, n};
 
@@ -184,24 +184,25 @@ void gemm_panel(const Kernel& kern, int nth, const ASource& a, int64_t M, int64_
                 const int64_t i0 = ib * mc, rows = std::min(mc, M - i0);
                 const float* a_block;
                 if (a.packed) {
-                    a_block = a.packed + k0 * mp + i0 * kc;
+                    a_block = a.packed + k0 * M + i0 * kc;
                 } else {
-                    if (ib != packed_block) pack_rows(a.rows, i0, rows, k0, kc, mr, own_a, scratch);
+                    if (ib != packed_block) pack_block(a.rows, i0, rows, mr, k0, kc, own_a, scratch);
                     packed_block = ib;
                     a_block = own_a;
                 }
+                const RowPanels panels(rows, mr);
                 const int64_t s_end = std::min(strips, (chunk + 1) * strips_per_chunk);
                 for (int64_t s0 = chunk * strips_per_chunk; s0 < s_end; s0 += sweep_strips) {
                     const int64_t s1 = std::min(s_end, s0 + sweep_strips);
-                    for (int64_t ir = 0; ir < rows; ir += mr) {
+                    for (int64_t p = 0; p < panels.count; ++p) {
                         TileArgs t;
                         t.kc = kc;
-                        t.a = a_block + ir * kc;
-                        t.rows = int(std::min<int64_t>(mr, rows - ir));
+                        t.a = a_block + panels.start(p) * kc;
+                        t.rows = panels.height(p);
                         t.accumulate = k0 > 0;
                         for (int64_t s = s0; s < s1; ++s) {
                             t.b = b.strip(s * nr, &t.b_offsets);
-                            run_tile(ctx, t, i0 + ir, s * nr);
+                            run_tile(ctx, t, i0 + panels.start(p), s * nr);
                         }
                     }
                 }

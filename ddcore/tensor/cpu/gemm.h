@@ -8,6 +8,7 @@
 // Threads share the B panel and split the work over blocks of M and chunks of the panel's
 // columns. Nothing inside the parallel region throws: callers validate and allocate first.
 #pragma once
+#include <algorithm>
 #include <cstddef>
 #include <cstdint>
 #include <memory>
@@ -36,12 +37,26 @@ struct RowSource {
     DType type = DType::F32;
 };
 
-// Packs rows [r0, r0 + rows) x columns [k0, k0 + kc) of src into panels of `width` rows:
-// element (k, r) of panel p at dst[p * width * kc + k * width + r], missing rows zero.
-// k0 and kc must be multiples of the block size except where k0 + kc is the row end.
-// scratch holds width * kc floats (used for non-F32 rows).
-void pack_rows(const RowSource& src, int64_t r0, int64_t rows, int64_t k0, int64_t kc, int width,
-               float* dst, float* scratch);
+// Packs rows [r0, r0 + rows) x columns [k0, k0 + kc) of src as one panel of `width` >= rows
+// rows: element (k, r) at dst[k * width + r], rows from `rows` to `width` zero. k0 and kc must
+// be multiples of the block size except where k0 + kc is the row end. scratch holds rows * kc
+// floats (used for non-F32 rows). width <= 64.
+void pack_panel(const RowSource& src, int64_t r0, int rows, int width, int64_t k0, int64_t kc,
+                float* dst, float* scratch);
+
+// A block of rows cut into panels of at most mr rows, as even as possible (32 rows with
+// mr 14: 11 + 11 + 10, not 14 + 14 + 4, so no panel runs a thin, slow tile). Panel p holds
+// rows [start(p), start(p) + height(p)) and is packed at block + start(p) * kc.
+struct RowPanels {
+    int64_t count, base, extra;
+    RowPanels(int64_t rows, int mr)
+        : count((rows + mr - 1) / mr), base(rows / count), extra(rows % count) {}
+    int64_t start(int64_t p) const { return p * base + std::min(p, extra); }
+    int height(int64_t p) const { return int(base + (p < extra ? 1 : 0)); }
+};
+// Packs an A block (rows [r0, r0 + rows), k block [k0, k0 + kc)) as RowPanels of mr.
+void pack_block(const RowSource& src, int64_t r0, int64_t rows, int mr, int64_t k0, int64_t kc,
+                float* dst, float* scratch);
 
 // The B side of one panel of n columns.
 class PanelB {
@@ -113,8 +128,8 @@ struct ASource {
 };
 // Floats prepack_a writes for an M x K operand.
 size_t prepacked_size(const Kernel& kern, int64_t M, int64_t K);
-// Packs all of A: the k block at k0 starts at dst + k0 * round_up(M, mr), panels of mr rows in
-// order within it. Runs on nth threads.
+// Packs all of A: block (i0, k0) (rows from i0 = a multiple of mc, the k block at k0) at
+// dst + k0 * M + i0 * kc, laid out as pack_block does. Runs on nth threads.
 void prepack_a(const Kernel& kern, int nth, const RowSource& a, int64_t M, int64_t K, float* dst);
 
 // C (+)= A * B for one panel; ws must be reserved for kern and nth threads.

@@ -26,7 +26,7 @@ public:
 
 protected:
     void pack_strip(int64_t j0, int64_t k0, int64_t kc, float* dst, float* scratch) const override {
-        gemm::pack_rows(w_, first_ + j0, std::min<int64_t>(nr_, n_ - j0), k0, kc, nr_, dst, scratch);
+        gemm::pack_panel(w_, first_ + j0, int(std::min<int64_t>(nr_, n_ - j0)), nr_, k0, kc, dst, scratch);
     }
 
 private:

@@ -37,7 +37,7 @@ void tile_rows(const TileArgs& t) {
     }
     const float* a = t.a;
     const int64_t* off = t.b_offsets;
-    for (int64_t k = 0; k < t.kc; ++k, a += kMr) {
+    for (int64_t k = 0; k < t.kc; ++k, a += Rows) {
         const float* b = t.b + (Indirect ? off[k] : k * kNr);
         const __m256 b_lo = _mm256_loadu_ps(b), b_hi = _mm256_loadu_ps(b + 8);
 #pragma GCC unroll 6

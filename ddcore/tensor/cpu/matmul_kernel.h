@@ -8,8 +8,7 @@
 namespace dd::cpu::gemm {
 
 // One output tile: c[i*ldc + j] for i < rows, j < nr.
-//   A: packed panel, element (k, i) at a[k*mr + i] (panel stride is always mr, even when
-//      rows < mr).
+//   A: packed panel of exactly `rows` rows, element (k, i) at a[k*rows + i].
 //   B: row k of the tile's nr columns starts at b + (b_offsets ? b_offsets[k] : k*nr). The
 //      offsets let convolutions read B straight out of an image without packing it.
 //   Start value: the old c when accumulate, else row_init[i] + col_init[j] (either may be null,

@@ -39,7 +39,7 @@ void tile_rows(const TileArgs& t) {
     }
     const float* a = t.a;
     const int64_t* off = t.b_offsets;
-    for (int64_t k = 0; k < t.kc; ++k, a += kMr) {
+    for (int64_t k = 0; k < t.kc; ++k, a += Rows) {
         const float* b = t.b + (Indirect ? off[k] : k * kNr);
         const float32x4_t b0 = vld1q_f32(b), b1 = vld1q_f32(b + 4), b2 = vld1q_f32(b + 8);
 #pragma GCC unroll 8

@@ -18,7 +18,7 @@ void tile_rows(const TileArgs& t) {
                                      : (t.row_init ? t.row_init[i] : 0.0f) +
                                            (t.col_init ? t.col_init[j] : 0.0f);
     const float* a = t.a;
-    for (int64_t k = 0; k < t.kc; ++k, a += kMr) {
+    for (int64_t k = 0; k < t.kc; ++k, a += Rows) {
         const float* b = t.b + (t.b_offsets ? t.b_offsets[k] : k * kNr);
         for (int i = 0; i < Rows; ++i)
             for (int j = 0; j < kNr; ++j) acc[i][j] += a[i] * b[j];
