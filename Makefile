@@ -3,6 +3,9 @@
 BUILD  ?= build
 JOBS   ?= $(shell nproc)
 CMAKE_FLAGS ?=
+# The CUDA backend is built when nvcc is on the PATH; `make DD_CUDA=0` leaves it out.
+DD_CUDA ?= $(if $(shell command -v nvcc 2>/dev/null),1,0)
+DD_CUDA_CMAKE := $(if $(filter 1 ON on yes,$(DD_CUDA)),ON,OFF)
 
 .PHONY: all deps configure test run bench clean fuzz test-arm64
 
@@ -13,7 +16,8 @@ deps:
 	@scripts/ensure-deps.sh
 
 configure: deps
-	@[ -f $(BUILD)/CMakeCache.txt ] || cmake -S . -B $(BUILD) $(CMAKE_FLAGS)
+	@grep -qs '^DD_CUDA:BOOL=$(DD_CUDA_CMAKE)$$' $(BUILD)/CMakeCache.txt || \
+	  cmake -S . -B $(BUILD) $(CMAKE_FLAGS) -DDD_CUDA=$(DD_CUDA_CMAKE)
 
 test: all
 	cd $(BUILD) && ctest --output-on-failure -j $(JOBS)

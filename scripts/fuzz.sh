@@ -1,50 +1,78 @@
 #!/usr/bin/env bash
-# Fuzzes the GGUF reader with libFuzzer + ASan + UBSan (Debian's clang), for FUZZ_SECONDS
-# (default 60). Builds into build-fuzz/; the corpus grows in fuzz-corpus/gguf/ across runs and
-# crashing inputs land in build-fuzz/artifacts/.
-# Usage: scripts/fuzz.sh            fuzz for FUZZ_SECONDS
-#        scripts/fuzz.sh FILE...    rerun the fuzz target on saved inputs (reproduce a crash)
+# Fuzzes the untrusted-file readers with libFuzzer + ASan + UBSan (Debian's clang): the GGUF reader
+# (fuzz_gguf) and the LiDAR / depth-map readers (fuzz_lidar), each for FUZZ_SECONDS (default 60).
+# Builds into build-fuzz/; the corpora grow in fuzz-corpus/<target>/ across runs and crashing
+# inputs land in build-fuzz/artifacts/.
+# Usage: scripts/fuzz.sh                         fuzz every target in FUZZ_TARGETS (default "gguf lidar")
+#        FUZZ_TARGETS=lidar scripts/fuzz.sh      fuzz one target
+#        FUZZ_TARGET=lidar scripts/fuzz.sh FILE...  rerun one target (default gguf) on saved inputs
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 seconds=${FUZZ_SECONDS:-60}
 cxx=${FUZZ_CXX:-clang++}
 out=build-fuzz
-corpus=fuzz-corpus/gguf
 if ! command -v "$cxx" >/dev/null; then
   echo "fuzz: $cxx not found. Run: sudo apt-get install -y clang" >&2
   exit 1
 fi
 
-# Only the sources the reader needs, so the fuzzer builds in seconds and stays independent of
+# Only the sources each reader needs, so the fuzzers build in seconds and stay independent of
 # the rest of ddcore.
-reader_srcs=(ddcore/tensor/error.cpp ddcore/tensor/dtype.cpp ddcore/tensor/gguf_reader.cpp)
-deps=("${reader_srcs[@]}" ddcore/tensor/gguf_writer.cpp ddcore/tensor/*.h tests/fuzz/*.cpp "$0")
+gguf_srcs=(ddcore/tensor/error.cpp ddcore/tensor/dtype.cpp ddcore/tensor/gguf_reader.cpp)
+lidar_srcs=(ddcore/tensor/error.cpp ddcore/pipeline/file_util.cpp ddcore/pipeline/image_io.cpp
+            ddcore/pipeline/lidar_io.cpp)
 flags=(-std=c++17 -g -O1 -Iddcore -Wall -Wextra)
-mkdir -p "$out/artifacts" "$out/seeds" "$corpus"
+mkdir -p "$out/artifacts"
 
-stale() {  # true if $1 is missing or older than any dependency
-  [ -f "$1" ] || return 0
-  for d in "${deps[@]}"; do [ "$d" -nt "$1" ] && return 0; done
+stale() {  # stale OUT DEP...: true if OUT is missing or older than any DEP
+  local o=$1; shift
+  [ -f "$o" ] || return 0
+  for d in "$@"; do [ "$d" -nt "$o" ] && return 0; done
   return 1
 }
-if stale "$out/fuzz_gguf"; then
-  echo "fuzz: building $out/fuzz_gguf" >&2
-  "$cxx" "${flags[@]}" -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=undefined \
-    "${reader_srcs[@]}" tests/fuzz/fuzz_gguf.cpp -o "$out/fuzz_gguf"
-fi
-if stale "$out/make_seeds"; then
-  echo "fuzz: building $out/make_seeds" >&2
-  "$cxx" "${flags[@]}" "${reader_srcs[@]}" ddcore/tensor/gguf_writer.cpp tests/fuzz/make_seeds.cpp \
-    -o "$out/make_seeds"
-fi
+build() {  # build OUT SANITIZE SRC...
+  local o=$1 san=$2; shift 2
+  if stale "$o" "$@" ddcore/tensor/*.h ddcore/pipeline/*.h "$0"; then
+    echo "fuzz: building $o" >&2
+    if [ "$san" = yes ]; then
+      "$cxx" "${flags[@]}" -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=undefined "$@" -o "$o"
+    else
+      "$cxx" "${flags[@]}" "$@" -o "$o"
+    fi
+  fi
+}
+
+build_target() {
+  case "$1" in
+    gguf)
+      build "$out/fuzz_gguf" yes "${gguf_srcs[@]}" tests/fuzz/fuzz_gguf.cpp
+      build "$out/make_seeds" no "${gguf_srcs[@]}" ddcore/tensor/gguf_writer.cpp tests/fuzz/make_seeds.cpp ;;
+    lidar)
+      build "$out/fuzz_lidar" yes "${lidar_srcs[@]}" tests/fuzz/fuzz_lidar.cpp
+      build "$out/make_lidar_seeds" no tests/fuzz/make_lidar_seeds.cpp ;;
+    *) echo "fuzz: unknown target $1 (gguf, lidar)" >&2; exit 1 ;;
+  esac
+}
 
 if [ $# -gt 0 ]; then
-  exec "$out/fuzz_gguf" "$@"
+  target=${FUZZ_TARGET:-gguf}
+  build_target "$target"
+  exec "$out/fuzz_$target" "$@"
 fi
 
-"$out/make_seeds" "$out/seeds"
-echo "fuzz: running for ${seconds}s (corpus $corpus, seeds $out/seeds)" >&2
-exec "$out/fuzz_gguf" -max_total_time="$seconds" -max_len=16384 -timeout=10 -rss_limit_mb=2048 \
-  -dict=tests/fuzz/gguf.dict -artifact_prefix="$out/artifacts/" -print_final_stats=1 \
-  "$corpus" "$out/seeds"
+for target in ${FUZZ_TARGETS:-gguf lidar}; do
+  build_target "$target"
+  seeds="$out/seeds/$target" corpus="fuzz-corpus/$target"
+  mkdir -p "$seeds" "$corpus"
+  dict=()
+  if [ "$target" = gguf ]; then
+    "$out/make_seeds" "$seeds"
+    dict=(-dict=tests/fuzz/gguf.dict)
+  else
+    "$out/make_lidar_seeds" "$seeds"
+  fi
+  echo "fuzz: $target for ${seconds}s (corpus $corpus, seeds $seeds)" >&2
+  "$out/fuzz_$target" -max_total_time="$seconds" -max_len=16384 -timeout=10 -rss_limit_mb=2048 \
+    "${dict[@]}" -artifact_prefix="$out/artifacts/$target-" -print_final_stats=1 "$corpus" "$seeds"
+done

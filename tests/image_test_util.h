@@ -135,8 +135,9 @@ template <class T> std::vector<uint8_t> encode_npy(const std::vector<size_t>& sh
                          "', 'fortran_order': False, 'shape': " + shp + ", }";
     while ((10 + header.size() + 1) % 64 != 0) header += ' ';
     header += '\n';
-    std::vector<uint8_t> out = {0x93, 'N', 'U', 'M', 'P', 'Y', 1, 0, uint8_t(header.size()), uint8_t(header.size() >> 8)};
-    out.insert(out.end(), header.begin(), header.end());
+    const std::string prefix = std::string("\x93NUMPY\x01\x00", 8) + char(header.size() & 0xff) + char(header.size() >> 8);
+    const std::string head = prefix + header;
+    std::vector<uint8_t> out(head.begin(), head.end());
     const uint8_t* p = reinterpret_cast<const uint8_t*>(v.data());
     out.insert(out.end(), p, p + v.size() * sizeof(T));
     return out;

@@ -402,5 +402,9 @@ TEST_CASE("progress callback sees every node and can cancel") {
     CHECK(last_total == 3);
     opt.progress = [](int done, int, int) { return done < 2; };
     CHECK_THROWS_WITH(be->compute(g, opt), "cancelled");
+#ifdef DD_WITH_CUDA
+    CHECK_THROWS_WITH(make_backend("tpu"), "unknown backend 'tpu' (available: cpu, cuda, cuda:bf16, cuda:f16)");
+#else
     CHECK_THROWS_WITH(make_backend("tpu"), "unknown backend 'tpu' (available: cpu)");
+#endif
 }

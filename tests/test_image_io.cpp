@@ -65,7 +65,6 @@ TEST_CASE("resize_area: 6x3 -> 2x1 integer factor 3 is the block mean, rounded h
 
 TEST_CASE("resize_area: 3x1 -> 2x1 with fractional overlap") {
     // s = 1.5: out0 = (1·p0 + 0.5·p1)/1.5, out1 = (0.5·p1 + 1·p2)/1.5
-    const std::vector<unsigned char> src = {0, 30, 90, /*ch1*/ 255, 0, 3};
     std::vector<unsigned char> rgb = {0, 255, 7, 30, 0, 7, 90, 3, 7};  // 3 pixels x 3 channels
     const auto out = resize_area(rgb, 3, 1, 3, 2, 1);
     CHECK(int(out[0]) == 10);
@@ -74,7 +73,6 @@ TEST_CASE("resize_area: 3x1 -> 2x1 with fractional overlap") {
     CHECK(int(out[4]) == 2);    // 3·2/3
     CHECK(int(out[2]) == 7);
     CHECK(int(out[5]) == 7);
-    (void)src;
 }
 
 TEST_CASE("resize_area: 1600x900 -> 504x280 (the nuScenes resize)") {

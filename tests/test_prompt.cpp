@@ -152,7 +152,7 @@ TEST_CASE("prompt: per-frame normalisation and layout on constant LiDAR") {
     CHECK(q[4 * hw + 5] == 1.0f);
     CHECK(q[((V + 2) * 8) * hw + 3 * W + 9] == 1.0f);
     CHECK(q[((V + 2) * 8 + 4) * hw + 3 * W + 9] == 1.0f);
-    for (float v : q) CHECK(std::isfinite(v));
+    CHECK(std::all_of(q.begin(), q.end(), [](float v) { return std::isfinite(v); }));
 }
 
 TEST_CASE("prompt: a frame without LiDAR and a too small image are errors") {

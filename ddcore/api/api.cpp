@@ -22,6 +22,7 @@ struct dd_model {
 
 struct dd_result {
     dd::RunResult r;
+    dd::ClipData clip;  // the preprocessed inputs (images, cameras, LiDAR at model size)
 };
 
 namespace {
@@ -172,7 +173,7 @@ dd_status dd_run(dd_model* model, const dd_clip* clip, const dd_run_params* para
     return guarded(DD_ERR_INPUT, [&] {
         const dd::HParams& hp = model->hp;
         const dd::RawClip raw = dd::raw_clip_from_c(*clip);
-        const dd::ClipData data = dd::preprocess_clip(raw, hp.pre.image_w, hp.pre.image_h, hp.pre.mean, hp.pre.std,
+        dd::ClipData data = dd::preprocess_clip(raw, hp.pre.image_w, hp.pre.image_h, hp.pre.mean, hp.pre.std,
                                                       hp.pre.min_depth, hp.pre.max_depth);
         dd::RunOptions ro;
         switch (p.mode) {
@@ -188,6 +189,7 @@ dd_status dd_run(dd_model* model, const dd_clip* clip, const dd_run_params* para
             ro.progress = [&](const std::string& stage, double f) { return p.progress(stage.c_str(), float(f), p.progress_user) != 0; };
         auto res = std::make_unique<dd_result>();
         res->r = dd::run_clip(*model->file, hp, data, ro);
+        res->clip = std::move(data);
         *out = res.release();
     });
 }
@@ -222,6 +224,33 @@ const uint8_t* dd_result_sky_mask(const dd_result* r, int view) {
 }
 
 float dd_result_scale(const dd_result* r) { return r ? r->r.scale : 0.0f; }
+float dd_result_sky_depth(const dd_result* r) { return r ? r->r.sky_depth : 0.0f; }
+const char* dd_result_mode_reason(const dd_result* r) { return r ? r->r.mode_reason.c_str() : ""; }
+const float* dd_result_prior_depth(const dd_result* r, int view) { return r ? view_map(r, r->r.prior_depth, view) : nullptr; }
+const float* dd_result_lidar_depth(const dd_result* r, int view) { return r ? view_map(r, r->clip.sparse_depth, view) : nullptr; }
+
+const uint8_t* dd_result_image(const dd_result* r, int view) {
+    if (!view_ok(r, view)) return nullptr;
+    return r->clip.rgb8.data() + size_t(view) * size_t(r->r.H) * size_t(r->r.W) * 3;
+}
+
+const float* dd_result_intrinsics(const dd_result* r, int view) {
+    return view_ok(r, view) ? r->clip.K.data() + size_t(view) * 9 : nullptr;
+}
+
+const float* dd_result_world_to_cam(const dd_result* r, int view) {
+    return view_ok(r, view) ? r->clip.w2c_absolute.data() + size_t(view) * 16 : nullptr;
+}
+
+int dd_result_stage_count(const dd_result* r) { return r ? int(r->r.stages.size()) : 0; }
+
+const char* dd_result_stage_name(const dd_result* r, int i) {
+    return r && i >= 0 && i < int(r->r.stages.size()) ? r->r.stages[size_t(i)].name.c_str() : nullptr;
+}
+
+double dd_result_stage_seconds(const dd_result* r, int i) {
+    return r && i >= 0 && i < int(r->r.stages.size()) ? r->r.stages[size_t(i)].seconds : 0.0;
+}
 double dd_result_seconds(const dd_result* r) { return r ? r->r.network_seconds + r->r.post_seconds : 0.0; }
 size_t dd_result_peak_bytes(const dd_result* r) { return r ? r->r.peak_activation_bytes : 0; }
 

@@ -153,7 +153,21 @@ DD_API const float *dd_result_confidence(const dd_result *r, int view);   /* Dua
 DD_API const float *dd_result_pix_scale(const dd_result *r, int view);    /* S_pix (1 without the head) */
 DD_API const float *dd_result_pix_confidence(const dd_result *r, int view); /* C, NULL without the head */
 DD_API const uint8_t *dd_result_sky_mask(const dd_result *r, int view);  /* 1 = sky */
+DD_API const float *dd_result_prior_depth(const dd_result *r, int view);  /* D_prior (relative units) */
 DD_API float dd_result_scale(const dd_result *r);                         /* s_g or the DA3 LSQ scale */
+DD_API float dd_result_sky_depth(const dd_result *r);                     /* value written into sky pixels */
+DD_API const char *dd_result_mode_reason(const dd_result *r);             /* why this mode was used */
+
+/* The inputs as the model saw them, for writing outputs and point clouds. */
+DD_API const uint8_t *dd_result_image(const dd_result *r, int view);      /* height*width*3 RGB8, resized */
+DD_API const float *dd_result_lidar_depth(const dd_result *r, int view);  /* input LiDAR at model size, NULL if none */
+DD_API const float *dd_result_intrinsics(const dd_result *r, int view);   /* 3x3, scaled to the model size */
+DD_API const float *dd_result_world_to_cam(const dd_result *r, int view); /* 4x4 absolute (not clip-normalised) */
+
+/* Network time per stage ("any-view backbone", "adapter", ...). */
+DD_API int dd_result_stage_count(const dd_result *r);
+DD_API const char *dd_result_stage_name(const dd_result *r, int i);
+DD_API double dd_result_stage_seconds(const dd_result *r, int i);
 DD_API double dd_result_seconds(const dd_result *r);                      /* network + post-processing */
 DD_API size_t dd_result_peak_bytes(const dd_result *r);                   /* activation arena */
 

@@ -1,3 +1,5 @@
+#include "pipeline/fp_strict.h"
+
 #include "pipeline/colormap.h"
 
 #include <algorithm>

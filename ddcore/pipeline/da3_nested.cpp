@@ -55,7 +55,7 @@ Da3NestedResult da3_nested_postprocess(const Da3NestedInputs& in) {
     // focal-length scaling with the predicted intrinsics.
     r.metric_depth_scaled.assign(in.metric_depth, in.metric_depth + n);
     if (sky_count > 10 && non_sky_metric.size() > 10) {
-        const float fill = quantile_linear(non_sky_metric, 0.99);
+        const float fill = quantile_linear(non_sky_metric, 0.99f);
         for (size_t i = 0; i < n; ++i)
             if (r.sky_mask[i]) r.metric_depth_scaled[i] = fill;
     }
@@ -67,7 +67,7 @@ Da3NestedResult da3_nested_postprocess(const Da3NestedInputs& in) {
     for (size_t i = 0; i < n; ++i)
         if (!r.sky_mask[i]) conf.push_back(in.prior_conf[i]);
     if (conf.empty()) fail("every pixel of the clip is sky: no depth to align to the metric branch");
-    r.median_conf = quantile_linear(conf, 0.5);
+    r.median_conf = quantile_linear(conf, 0.5f);
     r.align_mask.resize(n);
     double num = 0, den = 0;
     for (size_t i = 0; i < n; ++i) {
@@ -90,7 +90,7 @@ Da3NestedResult da3_nested_postprocess(const Da3NestedInputs& in) {
         r.depth[i] = in.prior_depth[i] * r.scale;
         if (!r.sky_mask[i]) non_sky_depth.push_back(r.depth[i]);
     }
-    r.sky_fill = std::min(quantile_linear(non_sky_depth, 0.99), in.sky_cap);
+    r.sky_fill = std::min(quantile_linear(non_sky_depth, 0.99f), in.sky_cap);
     for (size_t i = 0; i < n; ++i)
         if (r.sky_mask[i]) {
             r.depth[i] = r.sky_fill;

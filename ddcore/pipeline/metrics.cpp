@@ -35,16 +35,6 @@ double masked_mean(const std::vector<float>& v, const std::vector<uint8_t>& take
     return sel.empty() ? kNaN : double(numpy_mean(sel.data(), sel.size()));
 }
 
-// mean(b[a ≥ τ]) / (mean(b[a < τ]) + 1e-8), τ = percentile_q(a).
-double contrast_ratio(const std::vector<float>& a, const std::vector<float>& b, double q) {
-    std::vector<float> tmp = a;
-    const float tau = float(percentile_linear(tmp, q));  // numpy 1.x: array >= float64 scalar in float32
-    std::vector<uint8_t> edge(a.size());
-    for (size_t i = 0; i < a.size(); ++i) edge[i] = a[i] >= tau;
-    const double mean_edge = masked_mean(b, edge, true), mean_non = masked_mean(b, edge, false);
-    return std::isnan(mean_non) ? kNaN : mean_edge / (mean_non + 1e-8);
-}
-
 } // namespace
 
 std::optional<DepthMetrics> depth_metrics(const float* pred, const float* gt, const uint8_t* sky, size_t n) {
@@ -155,6 +145,17 @@ std::vector<float> rgb01_from_rgb8(const uint8_t* rgb, size_t n) {
     return out;
 }
 
+double edge_contrast_ratio(const std::vector<float>& a, const std::vector<float>& b, double q) {
+    if (a.size() != b.size()) fail("edge contrast ratio: %zu vs %zu values", a.size(), b.size());
+    if (a.empty()) return kNaN;
+    std::vector<float> tmp = a;
+    const float tau = float(percentile_linear(tmp, q));  // numpy 1.x: array >= float64 scalar in float32
+    std::vector<uint8_t> edge(a.size());
+    for (size_t i = 0; i < a.size(); ++i) edge[i] = a[i] >= tau;
+    const double mean_edge = masked_mean(b, edge, true), mean_non = masked_mean(b, edge, false);
+    return std::isnan(mean_non) ? kNaN : mean_edge / (mean_non + 1e-8);
+}
+
 GradientMetrics gradient_metrics(const float* pred, const float* gray, const uint8_t* sky, int width, int height,
                                  double edge_percentile) {
     const std::vector<float> gi_all = sobel_magnitude(gray, width, height);
@@ -169,8 +170,8 @@ GradientMetrics gradient_metrics(const float* pred, const float* gray, const uin
         return g;
     }
     g.spearman = spearman_rho(gi.data(), gd.data(), gi.size());
-    g.edge_cr = contrast_ratio(gi, gd, edge_percentile);
-    g.rev_edge_cr = contrast_ratio(gd, gi, edge_percentile);
+    g.edge_cr = edge_contrast_ratio(gi, gd, edge_percentile);
+    g.rev_edge_cr = edge_contrast_ratio(gd, gi, edge_percentile);
     return g;
 }
 

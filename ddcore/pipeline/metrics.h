@@ -53,6 +53,10 @@ std::vector<float> rgb01_from_rgb8(const uint8_t* rgb, size_t n_pixels);
 // τ is computed as numpy 1.x does (percentile.h) and compared in float32 (numpy 1.x casts the
 // float64 scalar to the array's float32); the means are numpy's float32 pairwise means. NaN
 // for an empty side or when no pixel is left (all sky).
+// The contrast ratio both use: mean(b[a ≥ τ]) / (mean(b[a < τ]) + 1e-8), τ = np.percentile(a, q),
+// with τ rounded to float32 for the comparison; NaN for an empty side.
+double edge_contrast_ratio(const std::vector<float>& a, const std::vector<float>& b, double q);
+
 struct GradientMetrics {
     double spearman = 0, edge_cr = 0, rev_edge_cr = 0;
 };

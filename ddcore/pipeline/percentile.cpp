@@ -1,3 +1,5 @@
+#include "pipeline/fp_strict.h"
+
 #include "pipeline/percentile.h"
 
 #include <algorithm>

@@ -1,4 +1,5 @@
 #include "pipeline/postprocess.h"
+#include "pipeline/quantile.h"
 
 #include <algorithm>
 #include <cmath>
@@ -25,14 +26,7 @@ float non_sky_quantile(const float* depth, const uint8_t* sky_mask, int64_t n, f
     for (int64_t i = 0; i < n; ++i)
         if (!sky_mask[i]) v.push_back(depth[i]);
     if (v.empty()) fail("sky fill: every one of the %lld pixels is sky, so there is no depth to fill it with", (long long)n);
-    // torch.quantile, linear: rank = q·(n − 1) in float32, lerp between the neighbouring order statistics.
-    const float rank = q * float(v.size() - 1);
-    const size_t lo = std::min(size_t(rank), v.size() - 1), hi = std::min(size_t(std::ceil(rank)), v.size() - 1);
-    std::nth_element(v.begin(), v.begin() + lo, v.end());
-    const float below = v[lo];
-    const float above = hi == lo ? below : *std::min_element(v.begin() + lo + 1, v.end());
-    const float t = rank - float(lo);
-    return t < 0.5f ? below + t * (above - below) : above - (above - below) * (1.0f - t);  // torch.lerp
+    return quantile_linear(v, q);
 }
 
 NestedOutputs postprocess_nested(const NestedInputs& in, const PostprocessOptions& opt) {

@@ -62,7 +62,6 @@ RoeFit truncated_l1_scale(const float* x_in, const float* y_in, const float* w_i
 
     // Only samples with w·x > 0 enter f and its derivatives; the others add exactly 0.
     std::vector<float> x, y, w, wx, wy;
-    std::vector<int64_t> flat;
     for (int64_t i = 0; i < n; ++i) {
         const Signed s = sign_step(x_in[i], y_in[i]);
         const float sx = w_in[i] * s.x;
@@ -72,7 +71,6 @@ RoeFit truncated_l1_scale(const float* x_in, const float* y_in, const float* w_i
                  double(x_in[i]), double(y_in[i]), double(w_in[i]));
         x.push_back(s.x), y.push_back(s.y), w.push_back(w_in[i]);
         wx.push_back(sx), wy.push_back(w_in[i] * s.y);
-        flat.push_back(i);
     }
     const size_t m = x.size();
     if (m > size_t(INT32_MAX)) fail("ROE scale fit: too many valid samples (%zu)", m);
@@ -135,7 +133,8 @@ RoeFit truncated_l1_scale(const float* x_in, const float* y_in, const float* w_i
         return fit;
     }
 
-    // The prefix-sum f has rounding noise from cancellation; re-evaluate the best few exactly.
+    // The prefix-sum f has rounding noise from cancellation; re-evaluate the best (at most
+    // kRefine) term by term so exact ties are seen as ties.
     std::sort(minima.begin(), minima.end(), [](const Minimum& p, const Minimum& q) { return p.f < q.f; });
     // Bound on the prefix-sum f's rounding error: a few hundred ulps of the largest partial sums.
     double a_max = 0;

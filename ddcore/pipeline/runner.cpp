@@ -62,7 +62,7 @@ RunMode choose_mode(const HParams& hp, const ClipData& clip, RunMode requested, 
         *reason = "clip has no LiDAR: official DA3 nested metric scaling";
         return RunMode::Da3;
     }
-    fail("the clip has no LiDAR and the model has no camera decoder, so there is no way to get a metric scale "
+    fail_as(ErrorKind::Model, "the clip has no LiDAR and the model has no camera decoder, so there is no way to get a metric scale "
          "(add LiDAR to the clip or use the official DA3 nested model)");
 }
 

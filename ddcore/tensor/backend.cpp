@@ -2,12 +2,22 @@
 
 #include "cpu/cpu_backend.h"
 #include "error.h"
+#ifdef DD_WITH_CUDA
+#include "cuda/cuda_backend.h"
+#endif
 
 namespace dd {
 
 std::unique_ptr<Backend> make_backend(const std::string& name, int threads) {
     if (name == "cpu") return std::make_unique<cpu::CpuBackend>(threads);
+#ifdef DD_WITH_CUDA
+    if (name.rfind("cuda", 0) == 0) return cuda::make_cuda_backend(name);  // threads: host work is tiny
+    fail_as(ErrorKind::Backend, "unknown backend '%s' (available: cpu, cuda, cuda:bf16, cuda:f16)", name.c_str());
+#else
+    if (name.rfind("cuda", 0) == 0)
+        fail_as(ErrorKind::Backend, "backend '%s': this build has no CUDA support (rebuild with -DDD_CUDA=ON)", name.c_str());
     fail_as(ErrorKind::Backend, "unknown backend '%s' (available: cpu)", name.c_str());
+#endif
 }
 
 const char* op_name(Op op) {

@@ -48,7 +48,8 @@ public:
     virtual const std::vector<StageStats>& stage_stats() const = 0;
 };
 
-// "cpu" (always available); unknown names throw dd::Error listing the choices.
+// "cpu" (always available); "cuda" (F32, matches the CPU), "cuda:bf16" or "cuda:f16" (16-bit
+// GEMM inputs) when built with DD_CUDA; unknown names throw dd::Error listing the choices.
 std::unique_ptr<Backend> make_backend(const std::string& name, int threads = 0);
 const char* op_name(Op op);
 // Multiply-add work of one node, 2 FLOP per multiply-add (elementwise ops count 0).

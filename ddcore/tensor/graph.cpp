@@ -33,6 +33,7 @@ Tensor* Graph::input(DType type, int64_t ne0, int64_t ne1, int64_t ne2, int64_t 
     packed_strides(type, t.ne, t.nb);
     owned_.push_back(std::make_unique<std::vector<unsigned char>>(t.nbytes(), 0));
     t.data = owned_.back()->data();
+    t.graph_owned = true;
     t.name = name;
     return add(std::move(t));
 }

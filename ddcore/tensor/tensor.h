@@ -53,6 +53,9 @@ struct Tensor {
     void* data = nullptr;
     Tensor* view_src = nullptr;
     size_t view_offset = 0;
+    // A leaf whose bytes the graph owns (Graph::input, Graph::constant): callers refill it
+    // between computes, so device backends upload it every time; other leaves (weights) once.
+    bool graph_owned = false;
 
     Graph* graph = nullptr;
     int id = -1;

@@ -112,12 +112,12 @@ public:
                     for (int64_t kx = 0; kx < g_.s.kw; ++kx) offsets_[k++] = ci * plane + ky * stride + kx;
         }
     }
-    void prepare(int64_t k0, int64_t, int tid, int nth) override {
-        if (tid == 0) k0_ = k0;
-        if (w_.copy && k0 == 0) copy_channels(g_.s.cin * tid / nth, g_.s.cin * (tid + 1) / nth);
+    bool per_block() const override { return false; }
+    void prepare(int64_t, int64_t, int tid, int nth) override {
+        if (w_.copy) copy_channels(g_.s.cin * tid / nth, g_.s.cin * (tid + 1) / nth);
     }
-    const float* strip(int64_t j0, const int64_t** offsets) const override {
-        *offsets = offsets_.data() + k0_;
+    const float* strip(int64_t j0, int64_t k0, const int64_t** offsets) const override {
+        *offsets = offsets_.data() + k0;
         return base_ + j0;
     }
 
@@ -148,7 +148,7 @@ private:
     float* buf_;
     Window w_{};
     const float* base_ = nullptr;
-    int64_t stride_ = -1, plane_ = -1, k0_ = 0;
+    int64_t stride_ = -1, plane_ = -1;
     std::vector<int64_t> offsets_;
 };
 

@@ -78,7 +78,7 @@ void PackedPanelB::prepare(int64_t k0, int64_t kc, int tid, int nth) {
     if (tid == 0) kc_ = kc;  // read by strip() only after the barrier that follows
 }
 
-const float* PackedPanelB::strip(int64_t j0, const int64_t** offsets) const {
+const float* PackedPanelB::strip(int64_t j0, int64_t, const int64_t** offsets) const {
     *offsets = nullptr;
     return buf_ + (j0 / nr_) * kc_ * nr_;
 }
@@ -160,53 +160,74 @@ void gemm_panel(const Kernel& kern, int nth, const ASource& a, int64_t M, int64_
     const int64_t mc = std::min(kern.mc, M);
     const int64_t m_blocks = (M + mc - 1) / mc;
     const int64_t strips = (n + nr - 1) / nr;
-    // Split the columns too when there are few row blocks, so every thread gets several items.
-    int64_t chunks = std::clamp<int64_t>((4 * nth + m_blocks - 1) / m_blocks, 1, strips);
+    // Split the columns too when there are few row blocks, so every thread gets several items
+    // and the dynamic schedule can even out the threads' speeds. Each item packs its A block,
+    // so only prepacked A affords many small items.
+    const int64_t items_wanted = (a.packed ? 16 : 4) * nth;
+    int64_t chunks = std::clamp<int64_t>((items_wanted + m_blocks - 1) / m_blocks, 1, strips);
     const int64_t strips_per_chunk = (strips + chunks - 1) / chunks;
     chunks = (strips + strips_per_chunk - 1) / strips_per_chunk;
     const int64_t items = m_blocks * chunks;
     const int64_t sweep_strips = std::max<int64_t>(1, kern.sweep / nr);
     const PanelContext ctx{&kern, &out, n};
 
+    // Tiles of one item (row block ib, column chunk) for the k block [k0, k0 + kc).
+    auto run_item = [&](int64_t item, int64_t k0, int64_t kc, float* own_a, float* scratch,
+                        int64_t& packed_block) {
+        const int64_t ib = item / chunks, chunk = item % chunks;
+        const int64_t i0 = ib * mc, rows = std::min(mc, M - i0);
+        const float* a_block;
+        if (a.packed) {
+            a_block = a.packed + k0 * M + i0 * kc;
+        } else {
+            const int64_t key = ib * (K + 1) + k0;  // which block own_a holds
+            if (key != packed_block) pack_block(a.rows, i0, rows, mr, k0, kc, own_a, scratch);
+            packed_block = key;
+            a_block = own_a;
+        }
+        const RowPanels panels(rows, mr);
+        const int64_t s_end = std::min(strips, (chunk + 1) * strips_per_chunk);
+        for (int64_t s0 = chunk * strips_per_chunk; s0 < s_end; s0 += sweep_strips) {
+            const int64_t s1 = std::min(s_end, s0 + sweep_strips);
+            for (int64_t p = 0; p < panels.count; ++p) {
+                TileArgs t;
+                t.kc = kc;
+                t.a = a_block + panels.start(p) * kc;
+                t.rows = panels.height(p);
+                t.accumulate = k0 > 0;
+                for (int64_t s = s0; s < s1; ++s) {
+                    t.b = b.strip(s * nr, k0, &t.b_offsets);
+                    run_tile(ctx, t, i0 + panels.start(p), s * nr);
+                }
+            }
+        }
+    };
+    const bool per_block = b.per_block();
+
 #pragma omp parallel num_threads(nth) if (nth > 1)
     {
         const int tid = omp_get_thread_num(), team = omp_get_num_threads();
         float* own_a = ws.packed_a.data() + size_t(tid) * size_t(kern.mc + mr) * size_t(kern.kc);
         float* scratch = ws.scratch.data() + size_t(tid) * size_t(std::max(mr, nr)) * size_t(kern.kc);
-        for (int64_t k0 = 0; k0 < K; k0 += kern.kc) {
-            const int64_t kc = std::min(kern.kc, K - k0);
-            b.prepare(k0, kc, tid, team);
+        int64_t packed_block = -1;
+        if (per_block) {
+            for (int64_t k0 = 0; k0 < K; k0 += kern.kc) {
+                const int64_t kc = std::min(kern.kc, K - k0);
+                b.prepare(k0, kc, tid, team);
 #pragma omp barrier
-            int64_t packed_block = -1;
 #pragma omp for schedule(dynamic, 1)
-            for (int64_t item = 0; item < items; ++item) {
-                const int64_t ib = item / chunks, chunk = item % chunks;
-                const int64_t i0 = ib * mc, rows = std::min(mc, M - i0);
-                const float* a_block;
-                if (a.packed) {
-                    a_block = a.packed + k0 * M + i0 * kc;
-                } else {
-                    if (ib != packed_block) pack_block(a.rows, i0, rows, mr, k0, kc, own_a, scratch);
-                    packed_block = ib;
-                    a_block = own_a;
-                }
-                const RowPanels panels(rows, mr);
-                const int64_t s_end = std::min(strips, (chunk + 1) * strips_per_chunk);
-                for (int64_t s0 = chunk * strips_per_chunk; s0 < s_end; s0 += sweep_strips) {
-                    const int64_t s1 = std::min(s_end, s0 + sweep_strips);
-                    for (int64_t p = 0; p < panels.count; ++p) {
-                        TileArgs t;
-                        t.kc = kc;
-                        t.a = a_block + panels.start(p) * kc;
-                        t.rows = panels.height(p);
-                        t.accumulate = k0 > 0;
-                        for (int64_t s = s0; s < s1; ++s) {
-                            t.b = b.strip(s * nr, &t.b_offsets);
-                            run_tile(ctx, t, i0 + panels.start(p), s * nr);
-                        }
-                    }
-                }
-            }  // the implied barrier keeps B in place until every thread is done with it
+                for (int64_t item = 0; item < items; ++item) run_item(item, k0, kc, own_a, scratch, packed_block);
+                // the implied barrier keeps B in place until every thread is done with it
+            }
+        } else {
+            b.prepare(0, K, tid, team);
+#pragma omp barrier
+            // An item's tiles stay with one thread through all k blocks, so the blocks need no
+            // barriers between them.
+#pragma omp for schedule(dynamic, 1)
+            for (int64_t item = 0; item < items; ++item)
+                for (int64_t k0 = 0; k0 < K; k0 += kern.kc)
+                    run_item(item, k0, std::min(kern.kc, K - k0), own_a, scratch, packed_block);
         }
     }
 }

@@ -62,12 +62,17 @@ void pack_block(const RowSource& src, int64_t r0, int64_t rows, int mr, int64_t 
 class PanelB {
 public:
     virtual ~PanelB() = default;
+    // True if B is rebuilt for every k block (packing into a shared buffer: the threads then
+    // wait for each other around every block). False if prepare runs once, with k0 = 0 and
+    // kc = K; each thread then takes its tiles through all k blocks with no waiting.
+    virtual bool per_block() const = 0;
     // Make rows [k0, k0 + kc) available. Called by every thread (tid of nth) of the region,
     // with a barrier after it; must not throw.
     virtual void prepare(int64_t k0, int64_t kc, int tid, int nth) = 0;
-    // Start of the strip of nr columns at j0 for the block prepared last; *offsets gets the
-    // per-k offsets (already advanced to that block) or null for the packed k*nr layout.
-    virtual const float* strip(int64_t j0, const int64_t** offsets) const = 0;
+    // Start of the strip of nr columns at j0 for the k block at k0 (for per_block panels, the
+    // block prepared last); *offsets gets the per-k offsets (already advanced to k0) or null
+    // for the packed k*nr layout.
+    virtual const float* strip(int64_t j0, int64_t k0, const int64_t** offsets) const = 0;
 };
 
 // Packed B for a block of k: kc x n in nr-wide strips, strip s at buffer + s * kc * nr.
@@ -78,8 +83,9 @@ public:
     // handed to pack_strip (one slice per thread).
     PackedPanelB(int64_t n, int nr, int64_t kc_max, float* buffer, float* scratch)
         : n_(n), nr_(nr), kc_max_(kc_max), buf_(buffer), scratch_(scratch) {}
+    bool per_block() const override { return true; }
     void prepare(int64_t k0, int64_t kc, int tid, int nth) override;
-    const float* strip(int64_t j0, const int64_t** offsets) const override;
+    const float* strip(int64_t j0, int64_t k0, const int64_t** offsets) const override;
 
 protected:
     // Fill dst[k * nr + j] (k < kc, j < nr) for columns [j0, j0 + nr) of the panel; columns at

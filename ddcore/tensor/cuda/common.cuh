@@ -1,0 +1,109 @@
+// Pieces every CUDA op file shares: error checks, the device view of a tensor, stream-ordered
+// scratch memory and the per-compute context the node runners receive.
+#pragma once
+#include <cublas_v2.h>
+#include <cuda_runtime.h>
+
+#include <cstdint>
+#include <vector>
+
+#include "../error.h"
+#include "../tensor.h"
+#include "cuda_backend.h"
+
+namespace dd::cuda {
+
+[[noreturn]] void cuda_fail(cudaError_t e, const char* what, const char* file, int line);
+[[noreturn]] void cublas_fail(cublasStatus_t s, const char* what, const char* file, int line);
+
+#define DD_CUDA_CHECK(call)                                                          \
+    do {                                                                             \
+        cudaError_t e_ = (call);                                                     \
+        if (e_ != cudaSuccess) ::dd::cuda::cuda_fail(e_, #call, __FILE__, __LINE__); \
+    } while (0)
+#define DD_CUBLAS_CHECK(call)                                                                  \
+    do {                                                                                       \
+        cublasStatus_t s_ = (call);                                                            \
+        if (s_ != CUBLAS_STATUS_SUCCESS) ::dd::cuda::cublas_fail(s_, #call, __FILE__, __LINE__); \
+    } while (0)
+// After a launch: catches bad configurations at once (faults surface at the next sync).
+#define DD_CUDA_LAUNCHED() DD_CUDA_CHECK(cudaGetLastError())
+
+// A tensor as kernels see it: base address, sizes, byte strides.
+struct DevT {
+    char* p;
+    int64_t ne[4];
+    int64_t nb[4];
+};
+
+// Offset in bytes of element (i0, i1, i2, i3).
+__device__ __forceinline__ int64_t dev_off(const DevT& t, int64_t i0, int64_t i1, int64_t i2, int64_t i3) {
+    return i0 * t.nb[0] + i1 * t.nb[1] + i2 * t.nb[2] + i3 * t.nb[3];
+}
+__device__ __forceinline__ float dev_ld(const DevT& t, int64_t i0, int64_t i1, int64_t i2, int64_t i3) {
+    return *reinterpret_cast<const float*>(t.p + dev_off(t, i0, i1, i2, i3));
+}
+
+// Splits a flat index of a packed (n0, n1, n2, *) shape into its four coordinates.
+__device__ __forceinline__ void unravel(int64_t i, const int64_t ne[4], int64_t& i0, int64_t& i1, int64_t& i2,
+                                        int64_t& i3) {
+    i0 = i % ne[0];
+    i /= ne[0];
+    i1 = i % ne[1];
+    i /= ne[1];
+    i2 = i % ne[2];
+    i3 = i / ne[2];
+}
+
+inline unsigned grid_for(int64_t n, int block) {
+    const int64_t g = (n + block - 1) / block;
+    return unsigned(g < 1 ? 1 : (g > 0x7fffffff ? 0x7fffffff : g));
+}
+
+// Device memory from the stream-ordered pool, freed (back to the pool) in stream order, so a
+// buffer may be dropped while kernels that use it are still queued.
+class Scratch {
+public:
+    Scratch(cudaStream_t s, size_t bytes) : s_(s) {
+        if (bytes) DD_CUDA_CHECK(cudaMallocAsync(&p_, bytes, s));
+    }
+    ~Scratch() {
+        if (p_) cudaFreeAsync(p_, s_);
+    }
+    Scratch(const Scratch&) = delete;
+    Scratch& operator=(const Scratch&) = delete;
+    template <class T>
+    T* as() const { return static_cast<T*>(p_); }
+
+private:
+    cudaStream_t s_;
+    void* p_ = nullptr;
+};
+
+// Bytes one op may take from the scratch pool at once; ops chunk their work to stay inside.
+constexpr size_t kScratchBudget = size_t(256) << 20;
+
+// What the node runners need: the stream, cuBLAS, device addresses and host-built tables.
+struct Ctx {
+    cudaStream_t stream = nullptr;
+    cublasHandle_t blas = nullptr;
+    Precision precision = Precision::F32;
+    const std::vector<char*>* addr = nullptr;   // device address by tensor id
+    const std::vector<size_t>* table_off = nullptr;  // by node id: offset into the table blob
+    const unsigned char* tables = nullptr;      // device copy of the blob
+
+    char* ptr(const Tensor* t) const { return (*addr)[size_t(t->id)]; }
+    float* f32(const Tensor* t) const { return reinterpret_cast<float*>(ptr(t)); }
+    DevT dev(const Tensor* t) const {
+        DevT d;
+        d.p = ptr(t);
+        for (int i = 0; i < 4; ++i) {
+            d.ne[i] = t->ne[i];
+            d.nb[i] = int64_t(t->nb[i]);
+        }
+        return d;
+    }
+    const void* table(const Tensor* t) const { return tables + (*table_off)[size_t(t->id)]; }
+};
+
+} // namespace dd::cuda

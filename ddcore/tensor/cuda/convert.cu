@@ -1,0 +1,139 @@
+// Type conversions feeding the GEMMs: weights of any DType (ggml block layouts of quant.h)
+// dequantized to F32/BF16/F16 exactly as quant.cpp does it, activations rounded to 16 bits,
+// and the bias add that follows a GEMM.
+#include <cuda_bf16.h>
+#include <cuda_fp16.h>
+
+#include "ops.cuh"
+
+namespace dd::cuda {
+namespace {
+
+__device__ __forceinline__ float half_bits(uint16_t h) { return __half2float(__ushort_as_half(h)); }
+__device__ __forceinline__ float bf16_bits(uint16_t h) { return __uint_as_float(uint32_t(h) << 16); }
+// Block headers sit at odd addresses (18-, 22-byte blocks): read them byte by byte.
+__device__ __forceinline__ uint16_t ld_u16(const unsigned char* p) { return uint16_t(p[0] | (p[1] << 8)); }
+__device__ __forceinline__ uint32_t ld_u32(const unsigned char* p) {
+    return uint32_t(p[0]) | uint32_t(p[1]) << 8 | uint32_t(p[2]) << 16 | uint32_t(p[3]) << 24;
+}
+
+template <class T> __device__ __forceinline__ T from_float(float v);
+template <> __device__ __forceinline__ float from_float<float>(float v) { return v; }
+template <> __device__ __forceinline__ __half from_float<__half>(float v) { return __float2half_rn(v); }
+template <> __device__ __forceinline__ __nv_bfloat16 from_float<__nv_bfloat16>(float v) { return __float2bfloat16_rn(v); }
+
+// Element c of a weight row of type `type`. Products and sums are rounded separately (no FMA),
+// as the scalar reference does.
+__device__ float weight_at(const unsigned char* row, int type, int64_t c) {
+    const int j = int(c % 32);
+    switch (DType(type)) {
+    case DType::F32: return reinterpret_cast<const float*>(row)[c];
+    case DType::F16: return half_bits(reinterpret_cast<const uint16_t*>(row)[c]);
+    case DType::BF16: return bf16_bits(reinterpret_cast<const uint16_t*>(row)[c]);
+    case DType::Q4_0: {
+        const unsigned char* b = row + (c / 32) * 18;
+        const int q = j < 16 ? (b[2 + j] & 0xf) : (b[2 + j - 16] >> 4);
+        return float(q - 8) * half_bits(ld_u16(b));
+    }
+    case DType::Q4_1: {
+        const unsigned char* b = row + (c / 32) * 20;
+        const int q = j < 16 ? (b[4 + j] & 0xf) : (b[4 + j - 16] >> 4);
+        return __fadd_rn(__fmul_rn(float(q), half_bits(ld_u16(b))), half_bits(ld_u16(b + 2)));
+    }
+    case DType::Q5_0: {
+        const unsigned char* b = row + (c / 32) * 22;
+        const uint32_t qh = ld_u32(b + 2);
+        const int lo = j < 16 ? (b[6 + j] & 0xf) : (b[6 + j - 16] >> 4);
+        const int q = lo | int((qh >> j) & 1) << 4;
+        return float(q - 16) * half_bits(ld_u16(b));
+    }
+    case DType::Q5_1: {
+        const unsigned char* b = row + (c / 32) * 24;
+        const uint32_t qh = ld_u32(b + 4);
+        const int lo = j < 16 ? (b[8 + j] & 0xf) : (b[8 + j - 16] >> 4);
+        const int q = lo | int((qh >> j) & 1) << 4;
+        return __fadd_rn(__fmul_rn(float(q), half_bits(ld_u16(b))), half_bits(ld_u16(b + 2)));
+    }
+    case DType::Q8_0: {
+        const unsigned char* b = row + (c / 32) * 34;
+        return float(int8_t(b[2 + j])) * half_bits(ld_u16(b));
+    }
+    default: return __int_as_float(0x7fc00000);  // unreachable: the host checks the type
+    }
+}
+
+template <class T>
+__global__ void k_dequant(const unsigned char* w, int type, int64_t rows, int64_t k, int64_t row_bytes, T* out) {
+    const int64_t n = rows * k;
+    for (int64_t i = blockIdx.x * int64_t(blockDim.x) + threadIdx.x; i < n; i += int64_t(gridDim.x) * blockDim.x) {
+        const int64_t r = i / k, col = i - r * k;
+        out[i] = from_float<T>(weight_at(w + r * row_bytes, type, col));
+    }
+}
+
+template <class T>
+__global__ void k_convert_rows(const float* x, int64_t ld, int64_t rows, int64_t k, T* out) {
+    const int64_t n = rows * k;
+    for (int64_t i = blockIdx.x * int64_t(blockDim.x) + threadIdx.x; i < n; i += int64_t(gridDim.x) * blockDim.x) {
+        const int64_t r = i / k, col = i - r * k;
+        out[i] = from_float<T>(x[r * ld + col]);
+    }
+}
+
+__global__ void k_add_bias(float* y, const float* bias, int64_t total, int64_t n, int64_t inner) {
+    for (int64_t i = blockIdx.x * int64_t(blockDim.x) + threadIdx.x; i < total; i += int64_t(gridDim.x) * blockDim.x)
+        y[i] += bias[(i / inner) % n];
+}
+
+unsigned grid_capped(int64_t n) {
+    const unsigned g = grid_for(n, 256);
+    return g > 65536u * 8 ? 65536u * 8 : g;
+}
+
+} // namespace
+
+GemmType gemm_type(Precision p) {
+    switch (p) {
+    case Precision::BF16: return GemmType::BF16;
+    case Precision::F16: return GemmType::F16;
+    default: return GemmType::F32;
+    }
+}
+
+size_t gemm_type_bytes(GemmType g) { return g == GemmType::F32 ? 4 : 2; }
+
+const void* weight_operand(Ctx& c, const void* w, DType wtype, int64_t rows, int64_t k, GemmType g,
+                           std::unique_ptr<Scratch>& keep) {
+    if ((wtype == DType::F32 && g == GemmType::F32) || (wtype == DType::BF16 && g == GemmType::BF16) ||
+        (wtype == DType::F16 && g == GemmType::F16))
+        return w;
+    keep = std::make_unique<Scratch>(c.stream, size_t(rows * k) * gemm_type_bytes(g));
+    const auto* src = static_cast<const unsigned char*>(w);
+    const int64_t rb = int64_t(dtype_row_bytes(wtype, k));
+    const unsigned grid = grid_capped(rows * k);
+    switch (g) {
+    case GemmType::F32: k_dequant<<<grid, 256, 0, c.stream>>>(src, int(wtype), rows, k, rb, keep->as<float>()); break;
+    case GemmType::BF16: k_dequant<<<grid, 256, 0, c.stream>>>(src, int(wtype), rows, k, rb, keep->as<__nv_bfloat16>()); break;
+    case GemmType::F16: k_dequant<<<grid, 256, 0, c.stream>>>(src, int(wtype), rows, k, rb, keep->as<__half>()); break;
+    }
+    DD_CUDA_LAUNCHED();
+    return keep->as<void>();
+}
+
+void convert_rows(cudaStream_t s, const float* x, int64_t ld, int64_t rows, int64_t k, GemmType g, void* dst) {
+    const unsigned grid = grid_capped(rows * k);
+    switch (g) {
+    case GemmType::F32: k_convert_rows<<<grid, 256, 0, s>>>(x, ld, rows, k, static_cast<float*>(dst)); break;
+    case GemmType::BF16: k_convert_rows<<<grid, 256, 0, s>>>(x, ld, rows, k, static_cast<__nv_bfloat16*>(dst)); break;
+    case GemmType::F16: k_convert_rows<<<grid, 256, 0, s>>>(x, ld, rows, k, static_cast<__half*>(dst)); break;
+    }
+    DD_CUDA_LAUNCHED();
+}
+
+void add_bias(cudaStream_t s, float* y, const float* bias, int64_t outer, int64_t n, int64_t inner) {
+    const int64_t total = outer * n * inner;
+    k_add_bias<<<grid_capped(total), 256, 0, s>>>(y, bias, total, n, inner);
+    DD_CUDA_LAUNCHED();
+}
+
+} // namespace dd::cuda

@@ -1,0 +1,333 @@
+// CudaBackend: device discovery, the activation arena, the weight cache, input uploads and the
+// node loop. Per compute: plan (CPU planner), upload inputs and host-built tables in one go,
+// launch every node on one stream, synchronise once at the end.
+#include "cuda_backend.h"
+
+#include <cstring>
+#include <unordered_map>
+
+#include "../cpu/node_ops.h"
+#include "../planner.h"
+#include "common.cuh"
+#include "ops.cuh"
+
+namespace dd::cuda {
+
+void cuda_fail(cudaError_t e, const char* what, const char* file, int line) {
+    fail_as(ErrorKind::Backend, "CUDA error: %s (%s) in %s at %s:%d", cudaGetErrorString(e), cudaGetErrorName(e),
+            what, file, line);
+}
+
+void cublas_fail(cublasStatus_t s, const char* what, const char* file, int line) {
+    fail_as(ErrorKind::Backend, "cuBLAS error %d (%s) in %s at %s:%d", int(s), cublasGetStatusString(s), what, file,
+            line);
+}
+
+size_t blob_append(std::vector<unsigned char>& blob, const void* data, size_t bytes) {
+    const size_t off = (blob.size() + 15) / 16 * 16;
+    blob.resize(off + (bytes + 15) / 16 * 16, 0);
+    if (bytes) std::memcpy(blob.data() + off, data, bytes);
+    return off;
+}
+
+namespace {
+
+// Grow-only device buffer (arena, inputs, tables); growing first waits for queued work.
+class DeviceBuffer {
+public:
+    ~DeviceBuffer() {
+        if (p_) cudaFree(p_);
+    }
+    char* get(size_t bytes, cudaStream_t s) {
+        if (bytes > size_) {
+            DD_CUDA_CHECK(cudaStreamSynchronize(s));
+            if (p_) DD_CUDA_CHECK(cudaFree(p_));
+            p_ = nullptr;
+            size_ = 0;
+            cudaError_t e = cudaMalloc(&p_, bytes);
+            if (e != cudaSuccess) {
+                cudaGetLastError();
+                size_t free_b = 0, total_b = 0;
+                cudaMemGetInfo(&free_b, &total_b);
+                fail_as(ErrorKind::Backend, "CUDA: cannot allocate %.2f GB of device memory (%.2f GB free of %.2f GB)",
+                        double(bytes) / 1e9, double(free_b) / 1e9, double(total_b) / 1e9);
+            }
+            size_ = bytes;
+        }
+        return static_cast<char*>(p_);
+    }
+
+private:
+    void* p_ = nullptr;
+    size_t size_ = 0;
+};
+
+size_t align256(size_t n) { return (n + 255) / 256 * 256; }
+
+const char* precision_name(Precision p) {
+    switch (p) {
+    case Precision::F32: return "f32";
+    case Precision::BF16: return "bf16";
+    case Precision::F16: return "f16";
+    }
+    return "?";
+}
+
+} // namespace
+
+struct CudaBackend::Impl {
+    Precision precision;
+    int device = 0;
+    cudaStream_t stream = nullptr;
+    cublasHandle_t blas = nullptr;
+    DeviceBuffer arena, inputs, tables;
+    // Weights by host address; the byte count guards against a reused address.
+    struct Cached { void* dev; size_t bytes; };
+    std::unordered_map<const void*, Cached> weights;
+    size_t weight_bytes = 0;
+    std::vector<char*> addr;
+    std::vector<size_t> table_off;
+    const Graph* graph = nullptr;
+    std::vector<cudaEvent_t> events;
+
+    ~Impl() {
+        if (stream) cudaStreamSynchronize(stream);
+        for (auto& [host, c] : weights) cudaFree(c.dev);
+        for (cudaEvent_t e : events) cudaEventDestroy(e);
+        if (blas) cublasDestroy(blas);
+        if (stream) cudaStreamDestroy(stream);
+    }
+
+    char* upload_weight(const Tensor* t) {
+        const size_t bytes = t->nbytes();
+        auto it = weights.find(t->data);
+        if (it != weights.end() && it->second.bytes == bytes) return static_cast<char*>(it->second.dev);
+        if (it != weights.end()) {
+            weight_bytes -= it->second.bytes;
+            DD_CUDA_CHECK(cudaStreamSynchronize(stream));
+            cudaFree(it->second.dev);
+            weights.erase(it);
+        }
+        void* dev = nullptr;
+        if (cudaMalloc(&dev, bytes ? bytes : 1) != cudaSuccess) {
+            cudaGetLastError();
+            fail_as(ErrorKind::Backend, "CUDA: out of device memory uploading weight '%s' (%zu bytes; %.2f GB of weights cached)",
+                    t->name.c_str(), bytes, double(weight_bytes) / 1e9);
+        }
+        DD_CUDA_CHECK(cudaMemcpy(dev, t->data, bytes, cudaMemcpyHostToDevice));
+        weights[t->data] = Cached{dev, bytes};
+        weight_bytes += bytes;
+        return static_cast<char*>(dev);
+    }
+
+    void run(const Tensor* t, Ctx& c);
+};
+
+CudaBackend::CudaBackend(Precision precision, int device) : impl_(std::make_unique<Impl>()) {
+    impl_->precision = precision;
+    impl_->device = device;
+    int n = 0;
+    cudaError_t e = cudaGetDeviceCount(&n);
+    if (e != cudaSuccess || n == 0) {
+        const char* why = e == cudaSuccess ? "no CUDA device is present" : cudaGetErrorString(e);
+        cudaGetLastError();
+        fail_as(ErrorKind::Backend, "CUDA backend unavailable: %s; use the cpu backend", why);
+    }
+    if (device < 0 || device >= n)
+        fail_as(ErrorKind::Backend, "CUDA backend: device %d does not exist (%d present)", device, n);
+    DD_CUDA_CHECK(cudaSetDevice(device));
+    DD_CUDA_CHECK(cudaStreamCreateWithFlags(&impl_->stream, cudaStreamNonBlocking));
+    DD_CUBLAS_CHECK(cublasCreate(&impl_->blas));
+    DD_CUBLAS_CHECK(cublasSetStream(impl_->blas, impl_->stream));
+    // Plain F32 SGEMM: TF32 would cost the CPU-parity budget (1e-5) by itself.
+    DD_CUBLAS_CHECK(cublasSetMathMode(impl_->blas, CUBLAS_DEFAULT_MATH));
+    // Keep freed scratch in the pool: ops allocate and drop it at every node.
+    cudaMemPool_t pool;
+    DD_CUDA_CHECK(cudaDeviceGetDefaultMemPool(&pool, device));
+    uint64_t keep = UINT64_MAX;
+    DD_CUDA_CHECK(cudaMemPoolSetAttribute(pool, cudaMemPoolAttrReleaseThreshold, &keep));
+}
+
+CudaBackend::~CudaBackend() = default;
+
+std::string CudaBackend::name() const {
+    return impl_->precision == Precision::F32 ? "cuda" : std::string("cuda:") + precision_name(impl_->precision);
+}
+
+size_t CudaBackend::device_bytes_in_use() const {
+    size_t free_b = 0, total_b = 0;
+    if (cudaMemGetInfo(&free_b, &total_b) != cudaSuccess) return 0;
+    return total_b - free_b;
+}
+
+void CudaBackend::Impl::run(const Tensor* t, Ctx& c) {
+    switch (t->op) {
+    case Op::Leaf:
+    case Op::View: return;
+    case Op::Cont: return run_cont(c, t);
+    case Op::Concat: return run_concat(c, t);
+    case Op::Linear: return run_linear(c, t);
+    case Op::Conv2d: return run_conv2d(c, t);
+    case Op::ConvT2d: return run_conv_transpose2d(c, t);
+    case Op::Attention: return run_attention(c, t);
+    case Op::LayerNorm: return run_layer_norm(c, t);
+    case Op::Rope2d: return run_rope2d(c, t);
+    case Op::Unary:
+    case Op::Affine: return run_unary(c, t);
+    case Op::Binary: return run_binary(c, t);
+    case Op::SwiGlu: return run_swiglu(c, t);
+    case Op::Resize: return run_resize(c, t);
+    }
+    fail_as(ErrorKind::Internal, "internal error: unknown op %d", int(t->op));
+}
+
+void CudaBackend::compute(Graph& g, const ComputeOptions& opt) {
+    Impl& m = *impl_;
+    DD_CUDA_CHECK(cudaSetDevice(m.device));
+    DD_CUDA_CHECK(cudaStreamSynchronize(m.stream));  // a cancelled run may still be queued
+    const MemoryPlan plan = plan_memory(g);
+    arena_bytes_ = plan.arena_bytes;
+    naive_bytes_ = plan.naive_bytes;
+    m.graph = &g;
+    m.addr.assign(g.size(), nullptr);
+    m.table_off.assign(g.size(), 0);
+
+    // Leaves: weights from the cache, graph-owned inputs packed into one upload.
+    std::vector<std::pair<const Tensor*, size_t>> owned;  // with its offset in the input buffer
+    std::vector<bool> seen(g.size(), false);
+    size_t owned_bytes = 0;
+    std::vector<unsigned char> blob;
+    for (Tensor* t : plan.order) {
+        for (Tensor* s : t->src) {
+            if (!s || s->op != Op::Leaf || m.addr[size_t(s->id)] || seen[size_t(s->id)]) continue;
+            if (!s->data) fail("tensor '%s' (input of '%s') has no data", s->name.c_str(), t->name.c_str());
+            if (s->graph_owned) {
+                seen[size_t(s->id)] = true;
+                owned.push_back({s, owned_bytes});
+                owned_bytes += align256(s->nbytes());
+            } else {
+                m.addr[size_t(s->id)] = m.upload_weight(s);
+            }
+        }
+        switch (t->op) {
+        case Op::Attention: m.table_off[size_t(t->id)] = prepare_attention(t, blob); break;
+        case Op::Rope2d: m.table_off[size_t(t->id)] = prepare_rope(t, blob); break;
+        case Op::Resize: m.table_off[size_t(t->id)] = prepare_resize(t, blob); break;
+        default: break;
+        }
+    }
+    if (owned_bytes) {
+        char* base = m.inputs.get(owned_bytes, m.stream);
+        for (auto [s, off] : owned) {
+            m.addr[size_t(s->id)] = base + off;
+            DD_CUDA_CHECK(cudaMemcpy(base + off, s->data, s->nbytes(), cudaMemcpyHostToDevice));
+        }
+    }
+    const unsigned char* dtables = nullptr;
+    if (!blob.empty()) {
+        char* d = m.tables.get(blob.size(), m.stream);
+        DD_CUDA_CHECK(cudaMemcpy(d, blob.data(), blob.size(), cudaMemcpyHostToDevice));
+        dtables = reinterpret_cast<unsigned char*>(d);
+    }
+    char* arena = plan.arena_bytes ? m.arena.get(plan.arena_bytes, m.stream) : nullptr;
+    for (Tensor* t : plan.order)
+        if (t->op != Op::View) m.addr[size_t(t->id)] = arena + plan.offset[size_t(t->id)];
+    for (Tensor* t : plan.order)
+        if (t->op == Op::View) {
+            char* root = m.addr[size_t(t->view_src->id)];
+            if (!root) fail("tensor '%s' (viewed by '%s') has no data", t->view_src->name.c_str(), t->name.c_str());
+            m.addr[size_t(t->id)] = root + t->view_offset;
+        }
+
+    Ctx c;
+    c.stream = m.stream;
+    c.blas = m.blas;
+    c.precision = m.precision;
+    c.addr = &m.addr;
+    c.table_off = &m.table_off;
+    c.tables = dtables;
+
+    stats_.clear();
+    stage_stats_.clear();
+    for (const std::string& s : g.stages()) stage_stats_.push_back(StageStats{s});
+    const int total = int(plan.order.size());
+    if (opt.profile) {
+        while (int(m.events.size()) < total + 1) {
+            cudaEvent_t e;
+            DD_CUDA_CHECK(cudaEventCreate(&e));
+            m.events.push_back(e);
+        }
+        DD_CUDA_CHECK(cudaEventRecord(m.events[0], m.stream));
+    }
+    for (int i = 0; i < total; ++i) {
+        const Tensor* t = plan.order[size_t(i)];
+        m.run(t, c);
+        if (opt.profile) DD_CUDA_CHECK(cudaEventRecord(m.events[size_t(i) + 1], m.stream));
+        if (opt.progress && !opt.progress(i + 1, total, t->stage)) fail_as(ErrorKind::Cancelled, "cancelled");
+    }
+    DD_CUDA_CHECK(cudaStreamSynchronize(m.stream));
+    DD_CUDA_CHECK(cudaGetLastError());
+
+    if (opt.profile) {
+        std::vector<int> slot(int(Op::Resize) + 1, -1);
+        for (int i = 0; i < total; ++i) {
+            const Tensor* t = plan.order[size_t(i)];
+            float ms = 0;
+            DD_CUDA_CHECK(cudaEventElapsedTime(&ms, m.events[size_t(i)], m.events[size_t(i) + 1]));
+            const double sec = double(ms) * 1e-3;
+            int& k = slot[int(t->op)];
+            if (k < 0) {
+                k = int(stats_.size());
+                stats_.push_back(OpStats{t->op});
+            }
+            stats_[size_t(k)].count++;
+            stats_[size_t(k)].seconds += sec;
+            stats_[size_t(k)].flops += node_flops(t);
+            stage_stats_[size_t(t->stage)].seconds += sec;
+            stage_stats_[size_t(t->stage)].flops += node_flops(t);
+        }
+    }
+}
+
+void CudaBackend::read(const Tensor* t, void* dst) const {
+    const Impl& m = *impl_;
+    if (t->op == Op::Leaf) {  // host bytes are the truth for leaves
+        if (!t->data) fail("tensor '%s' has no data", t->name.c_str());
+        if (t->is_contiguous()) std::memcpy(dst, t->data, t->nbytes());
+        else if (t->type == DType::F32) cpu::copy_strided_f32(t, static_cast<float*>(dst));
+        else fail("read: strided tensor '%s' must be f32", t->name.c_str());
+        return;
+    }
+    if (t->graph != m.graph || size_t(t->id) >= m.addr.size() || !m.addr[size_t(t->id)])
+        fail("tensor '%s' has not been computed by this backend", t->name.c_str());
+    DD_CUDA_CHECK(cudaSetDevice(m.device));
+    DD_CUDA_CHECK(cudaStreamSynchronize(m.stream));
+    char* src = m.addr[size_t(t->id)];
+    if (t->is_contiguous()) {
+        DD_CUDA_CHECK(cudaMemcpy(dst, src, t->nbytes(), cudaMemcpyDeviceToHost));
+        return;
+    }
+    if (t->type != DType::F32) fail("read: strided tensor '%s' must be f32", t->name.c_str());
+    DevT d;
+    d.p = src;
+    for (int i = 0; i < 4; ++i) {
+        d.ne[i] = t->ne[i];
+        d.nb[i] = int64_t(t->nb[i]);
+    }
+    Scratch packed(m.stream, size_t(t->nelements()) * sizeof(float));
+    copy_strided(m.stream, d, packed.as<float>());
+    DD_CUDA_CHECK(cudaMemcpyAsync(dst, packed.as<float>(), size_t(t->nelements()) * sizeof(float),
+                                  cudaMemcpyDeviceToHost, m.stream));
+    DD_CUDA_CHECK(cudaStreamSynchronize(m.stream));
+}
+
+std::unique_ptr<Backend> make_cuda_backend(const std::string& name) {
+    Precision p = Precision::F32;
+    if (name == "cuda" || name == "cuda:f32") p = Precision::F32;
+    else if (name == "cuda:bf16") p = Precision::BF16;
+    else if (name == "cuda:f16") p = Precision::F16;
+    else fail_as(ErrorKind::Backend, "unknown backend '%s' (cuda precisions: cuda, cuda:f32, cuda:bf16, cuda:f16)", name.c_str());
+    return std::make_unique<CudaBackend>(p);
+}
+
+} // namespace dd::cuda

@@ -1,0 +1,45 @@
+// CUDA backend: the same graphs on one NVIDIA GPU. Activations live in one device arena placed
+// by the CPU planner; weights are uploaded once and cached by host pointer; graph-owned inputs
+// are uploaded at every compute; every node runs on one stream with no host round-trip.
+// This header carries no CUDA types so plain C++ files can include it.
+#pragma once
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "../backend.h"
+
+namespace dd::cuda {
+
+// What GEMM-like ops (linear, conv, conv-transpose) feed the tensor cores. Activations stay
+// F32 in memory; F32 matches the CPU backend (no TF32), BF16/F16 round GEMM inputs.
+enum class Precision { F32, BF16, F16 };
+
+class CudaBackend : public Backend {
+public:
+    // Throws dd::Error (ErrorKind::Backend) when no usable device or driver is present.
+    explicit CudaBackend(Precision precision = Precision::F32, int device = 0);
+    ~CudaBackend() override;
+    std::string name() const override;
+    void compute(Graph& g, const ComputeOptions& opt) override;
+    void read(const Tensor* t, void* dst) const override;
+    size_t peak_bytes() const override { return arena_bytes_; }
+    size_t naive_bytes() const override { return naive_bytes_; }
+    const std::vector<OpStats>& stats() const override { return stats_; }
+    const std::vector<StageStats>& stage_stats() const override { return stage_stats_; }
+    // Device memory in use at the end of the last compute (arena, cached weights, scratch pool).
+    size_t device_bytes_in_use() const;
+
+    struct Impl;
+
+private:
+    std::unique_ptr<Impl> impl_;
+    size_t arena_bytes_ = 0, naive_bytes_ = 0;
+    std::vector<OpStats> stats_;
+    std::vector<StageStats> stage_stats_;
+};
+
+// "cuda", "cuda:f32", "cuda:bf16", "cuda:f16".
+std::unique_ptr<Backend> make_cuda_backend(const std::string& name);
+
+} // namespace dd::cuda

@@ -1,0 +1,91 @@
+// Elementwise nodes over any strides: unary functions, affine, binary ops with b broadcast
+// (size-1 dimensions), SwiGLU. One thread per output element of the packed result.
+#include <algorithm>
+#include <cmath>
+
+#include "ops.cuh"
+
+namespace dd::cuda {
+namespace {
+
+constexpr int kAffine = 100;  // unary code for x·scale + bias, beside the UnaryOp values
+
+__device__ __forceinline__ float sigmoid(float v) { return 1.0f / (1.0f + expf(-v)); }
+
+__device__ __forceinline__ float apply_unary(int op, float v, float s, float b) {
+    switch (op) {
+    case int(UnaryOp::Gelu): return 0.5f * v * (1.0f + erff(v * 0.70710678118654752f));
+    case int(UnaryOp::Relu): return v > 0.0f ? v : 0.0f;
+    case int(UnaryOp::Silu): return v * sigmoid(v);
+    case int(UnaryOp::Exp): return expf(v);
+    case int(UnaryOp::ExpP1): return expf(v) + 1.0f;
+    case int(UnaryOp::Sigmoid): return sigmoid(v);
+    case kAffine: return __fadd_rn(__fmul_rn(v, s), b);
+    default: return v;
+    }
+}
+
+__global__ void k_unary(DevT x, float* y, int op, float s, float b) {
+    const int64_t n = x.ne[0] * x.ne[1] * x.ne[2] * x.ne[3];
+    for (int64_t i = blockIdx.x * int64_t(blockDim.x) + threadIdx.x; i < n; i += int64_t(gridDim.x) * blockDim.x) {
+        int64_t i0, i1, i2, i3;
+        unravel(i, x.ne, i0, i1, i2, i3);
+        y[i] = apply_unary(op, dev_ld(x, i0, i1, i2, i3), s, b);
+    }
+}
+
+__global__ void k_binary(DevT a, DevT b, float* y, int op) {
+    const int64_t n = a.ne[0] * a.ne[1] * a.ne[2] * a.ne[3];
+    for (int64_t i = blockIdx.x * int64_t(blockDim.x) + threadIdx.x; i < n; i += int64_t(gridDim.x) * blockDim.x) {
+        int64_t i0, i1, i2, i3;
+        unravel(i, a.ne, i0, i1, i2, i3);
+        const float u = dev_ld(a, i0, i1, i2, i3);
+        const float v = dev_ld(b, b.ne[0] == 1 ? 0 : i0, b.ne[1] == 1 ? 0 : i1, b.ne[2] == 1 ? 0 : i2,
+                               b.ne[3] == 1 ? 0 : i3);
+        float r;
+        switch (op) {
+        case int(BinaryOp::Add): r = u + v; break;
+        case int(BinaryOp::Sub): r = u - v; break;
+        case int(BinaryOp::Mul): r = u * v; break;
+        default: r = u / v; break;
+        }
+        y[i] = r;
+    }
+}
+
+struct Shape { int64_t ne[4]; };
+
+// y (h, ...) = silu(x[:h]) · x[h:] along dimension 0.
+__global__ void k_swiglu(DevT x, Shape out, float* y) {
+    const int64_t h = out.ne[0], n = out.ne[0] * out.ne[1] * out.ne[2] * out.ne[3];
+    for (int64_t i = blockIdx.x * int64_t(blockDim.x) + threadIdx.x; i < n; i += int64_t(gridDim.x) * blockDim.x) {
+        int64_t i0, i1, i2, i3;
+        unravel(i, out.ne, i0, i1, i2, i3);
+        const float g = dev_ld(x, i0, i1, i2, i3);
+        y[i] = g * sigmoid(g) * dev_ld(x, i0 + h, i1, i2, i3);
+    }
+}
+
+unsigned grid_of(int64_t n) { return std::min<unsigned>(grid_for(n, 256), 65536u * 8); }
+
+} // namespace
+
+void run_unary(Ctx& c, const Tensor* t) {
+    const int op = t->op == Op::Affine ? kAffine : t->ip[0];
+    k_unary<<<grid_of(t->nelements()), 256, 0, c.stream>>>(c.dev(t->src[0]), c.f32(t), op, t->fp[0], t->fp[1]);
+    DD_CUDA_LAUNCHED();
+}
+
+void run_binary(Ctx& c, const Tensor* t) {
+    k_binary<<<grid_of(t->nelements()), 256, 0, c.stream>>>(c.dev(t->src[0]), c.dev(t->src[1]), c.f32(t), t->ip[0]);
+    DD_CUDA_LAUNCHED();
+}
+
+void run_swiglu(Ctx& c, const Tensor* t) {
+    Shape out;
+    for (int i = 0; i < 4; ++i) out.ne[i] = t->ne[i];
+    k_swiglu<<<grid_of(t->nelements()), 256, 0, c.stream>>>(c.dev(t->src[0]), out, c.f32(t));
+    DD_CUDA_LAUNCHED();
+}
+
+} // namespace dd::cuda

@@ -1,0 +1,91 @@
+// LayerNorm (one warp per row, statistics in double like the CPU reference) and 2-D RoPE
+// (frequencies built on the host by the reference's own expression). Products and sums that
+// the reference rounds separately are kept separate here (no FMA contraction).
+#include <cmath>
+
+#include "ops.cuh"
+
+namespace dd::cuda {
+namespace {
+
+constexpr int kRowsPerBlock = 8;  // warps per block, one row each
+
+__global__ void k_layer_norm(DevT x, const float* w, const float* b, float eps, int64_t rows, float* y) {
+    const int64_t r = int64_t(blockIdx.x) * kRowsPerBlock + threadIdx.x / 32;
+    const int lane = threadIdx.x % 32;
+    if (r >= rows) return;
+    const int64_t n = x.ne[0];
+    const int64_t i1 = r % x.ne[1], i2 = (r / x.ne[1]) % x.ne[2], i3 = r / (x.ne[1] * x.ne[2]);
+    const float* s = reinterpret_cast<const float*>(x.p + i1 * x.nb[1] + i2 * x.nb[2] + i3 * x.nb[3]);
+    double sum = 0;
+    for (int64_t i = lane; i < n; i += 32) sum += s[i];
+    for (int off = 16; off; off >>= 1) sum += __shfl_xor_sync(0xffffffffu, sum, off);
+    const double mean = sum / double(n);
+    double var = 0;
+    for (int64_t i = lane; i < n; i += 32) {
+        const double d = double(s[i]) - mean;
+        var += d * d;
+    }
+    for (int off = 16; off; off >>= 1) var += __shfl_xor_sync(0xffffffffu, var, off);
+    var /= double(n);
+    const float inv = float(1.0 / sqrt(var + double(eps)));
+    const float mf = float(mean);
+    float* d = y + r * n;
+    for (int64_t i = lane; i < n; i += 32) {
+        float v = __fmul_rn(__fsub_rn(s[i], mf), inv);
+        if (w) v = __fmul_rn(v, w[i]);
+        if (b) v = __fadd_rn(v, b[i]);
+        d[i] = v;
+    }
+}
+
+// tables: q frequencies (padded to a multiple of 4 floats), then (y, x) int32 per token.
+__global__ void k_rope2d(DevT x, const float* freq, const int32_t* pos, float* y) {
+    const int64_t D = x.ne[0], half = D / 2, q = D / 4;
+    const int64_t n = x.ne[1] * x.ne[2] * x.ne[3] * half;
+    for (int64_t i = blockIdx.x * int64_t(blockDim.x) + threadIdx.x; i < n; i += int64_t(gridDim.x) * blockDim.x) {
+        const int64_t jj = i % half, r = i / half, part = jj / q, j = jj % q;
+        const int64_t i1 = r % x.ne[1], i2 = (r / x.ne[1]) % x.ne[2], i3 = r / (x.ne[1] * x.ne[2]);
+        const float* s = reinterpret_cast<const float*>(x.p + i1 * x.nb[1] + i2 * x.nb[2] + i3 * x.nb[3]) + part * half;
+        float* o = y + r * D + part * half;
+        const float ang = __fmul_rn(float(pos[2 * i2 + part]), freq[j]);
+        const float c = cosf(ang), sn = sinf(ang);
+        const float a = s[j], b = s[j + q];
+        o[j] = __fsub_rn(__fmul_rn(a, c), __fmul_rn(b, sn));
+        o[j + q] = __fadd_rn(__fmul_rn(b, c), __fmul_rn(a, sn));
+    }
+}
+
+} // namespace
+
+void run_layer_norm(Ctx& c, const Tensor* t) {
+    const Tensor* x = t->src[0];
+    const int64_t rows = t->nrows();
+    const unsigned grid = unsigned((rows + kRowsPerBlock - 1) / kRowsPerBlock);
+    k_layer_norm<<<grid, 32 * kRowsPerBlock, 0, c.stream>>>(c.dev(x), t->src[1] ? c.f32(t->src[1]) : nullptr,
+                                                            t->src[2] ? c.f32(t->src[2]) : nullptr, t->fp[0], rows,
+                                                            c.f32(t));
+    DD_CUDA_LAUNCHED();
+}
+
+size_t prepare_rope(const Tensor* t, std::vector<unsigned char>& blob) {
+    const int64_t D = t->ne[0], half = D / 2, q = D / 4;
+    const float base = t->fp[0];
+    std::vector<float> freq(size_t((q + 3) / 4 * 4), 0.0f);
+    for (int64_t j = 0; j < q; ++j) freq[size_t(j)] = 1.0f / std::pow(base, float(2 * j) / float(half));
+    const size_t off = blob_append(blob, freq.data(), freq.size() * sizeof(float));
+    blob_append(blob, t->table, size_t(2 * t->ne[2]) * sizeof(int32_t));  // lands right after: 16-byte multiple
+    return off;
+}
+
+void run_rope2d(Ctx& c, const Tensor* t) {
+    const int64_t q = t->ne[0] / 4;
+    const float* freq = static_cast<const float*>(c.table(t));
+    const int32_t* pos = reinterpret_cast<const int32_t*>(freq + (q + 3) / 4 * 4);
+    const int64_t n = t->nrows() * (t->ne[0] / 2);
+    k_rope2d<<<std::min<unsigned>(grid_for(n, 256), 65536u * 8), 256, 0, c.stream>>>(c.dev(t->src[0]), freq, pos,
+                                                                                     c.f32(t));
+    DD_CUDA_LAUNCHED();
+}
+
+} // namespace dd::cuda

@@ -1,0 +1,70 @@
+// dd-nuscenes: nuScenes devkit tables → one clip.json per 4-frame window (pipeline.md §1), ready
+// for dd-run. Reads the JSON tables itself; no Python, no devkit.
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <string>
+
+#include "pipeline/nuscenes.h"
+#include "tensor/error.h"
+
+namespace {
+
+void usage(FILE* f) {
+    std::fprintf(f,
+                 "usage: dd-nuscenes DATAROOT [--version v1.0-mini] [--scene NAME] --out DIR\n"
+                 "  DATAROOT   nuScenes root (holds samples/ and the table folder VERSION/)\n"
+                 "  --version  table folder under DATAROOT (default v1.0-mini)\n"
+                 "  --scene    only this scene, e.g. scene-0061 (default: every scene)\n"
+                 "  --out      where the clip.json files go (DIR/<scene>_<start>.json)\n"
+                 "Clips: 4 consecutive key frames, stride 1, every frame with LIDAR_TOP and the 6 cameras.\n");
+}
+
+} // namespace
+
+int main(int argc, char** argv) {
+    std::string root, out;
+    dd::NuscenesOptions opt;
+    for (int i = 1; i < argc; ++i) {
+        const std::string a = argv[i];
+        auto value = [&](const char* flag) -> std::string {
+            if (i + 1 >= argc) {
+                std::fprintf(stderr, "dd-nuscenes: %s needs a value\n", flag);
+                std::exit(2);
+            }
+            return argv[++i];
+        };
+        if (a == "-h" || a == "--help") {
+            usage(stdout);
+            return 0;
+        } else if (a == "--version") {
+            opt.version = value("--version");
+        } else if (a == "--scene") {
+            opt.scene = value("--scene");
+        } else if (a == "--out") {
+            out = value("--out");
+        } else if (!a.empty() && a[0] == '-') {
+            std::fprintf(stderr, "dd-nuscenes: unknown option %s\n", a.c_str());
+            usage(stderr);
+            return 2;
+        } else if (root.empty()) {
+            root = a;
+        } else {
+            std::fprintf(stderr, "dd-nuscenes: more than one DATAROOT (%s, %s)\n", root.c_str(), a.c_str());
+            return 2;
+        }
+    }
+    if (root.empty() || out.empty()) {
+        usage(stderr);
+        return 2;
+    }
+    try {
+        const dd::NuscenesResult r = dd::write_nuscenes_clips(root, out, opt);
+        std::printf("dd-nuscenes: wrote %zu clip(s) to %s (%d scene(s); skipped %d short scene(s), %d incomplete clip(s))\n",
+                    r.files.size(), out.c_str(), r.scenes, r.short_scenes, r.incomplete_clips);
+    } catch (const dd::Error& e) {
+        std::fprintf(stderr, "dd-nuscenes: %s\n", e.what());
+        return 2;
+    }
+    return 0;
+}

@@ -1,0 +1,318 @@
+// dd-run: metric depth for every view of one or more clips (clip.json files or directories of
+// them). Sits on the C API (dd.h); clip.json parsing and output writers are the pipeline's.
+// Exit codes: 0 ok, 1 other failure, 2 bad input (usage, clip), 3 model problem.
+#include <dirent.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <string>
+#include <vector>
+
+#include "api/raw_clip_bridge.h"
+#include "dd.h"
+#include "outputs.h"
+#include "pipeline/clip_json.h"
+#include "progress.h"
+#include "tensor/error.h"
+
+namespace {
+
+enum Exit { kOk = 0, kFailure = 1, kBadInput = 2, kBadModel = 3 };
+
+struct Options {
+    std::vector<std::string> inputs;
+    std::string model, out;
+    int threads = 0;
+    bool no_lidar = false, quiet = false, json = false;
+    double lidar_keep = 1.0;
+    uint32_t seed = 0;
+    dd_mode mode = DD_MODE_AUTO;
+};
+
+void usage(FILE* f) {
+    std::fputs(
+        "usage: dd-run CLIP.json|DIR [...] [--model F.gguf] [--out DIR] [--threads N] [--mode M]\n"
+        "              [--no-lidar] [--lidar-keep F --seed S] [--quiet] [--json]\n"
+        "Metric depth for every view of each clip (docs/clip-json.md describes clip.json).\n"
+        "  --model F      GGUF model (default: the clip's \"model\", else the best file in gguf-weights/)\n"
+        "  --out DIR      output folder (default: dd-out/ beside the clip.json; with several clips,\n"
+        "                 one sub-folder per clip)\n"
+        "  --threads N    CPU threads (default: all cores)\n"
+        "  --mode M       auto|drivingdepth|da3-roe|da3 (default auto: drivingdepth when the model has\n"
+        "                 the adapter and the clip has LiDAR)\n"
+        "  --no-lidar     ignore the clip's LiDAR (da3 mode)\n"
+        "  --lidar-keep F keep a fraction F of the LiDAR points, chosen with --seed S (default 0)\n"
+        "  --quiet        no progress output;  --json  progress as JSON lines on stderr\n"
+        "Exit codes: 0 ok, 2 bad input, 3 model problem, 1 anything else.\n",
+        f);
+}
+
+bool is_dir(const std::string& p) {
+    struct stat st{};
+    return stat(p.c_str(), &st) == 0 && S_ISDIR(st.st_mode);
+}
+
+bool exists(const std::string& p) {
+    struct stat st{};
+    return stat(p.c_str(), &st) == 0;
+}
+
+std::string dirname_of(const std::string& p) {
+    const size_t s = p.find_last_of('/');
+    return s == std::string::npos ? "." : p.substr(0, s);
+}
+
+std::string stem_of(const std::string& p) {
+    std::string b = p.substr(p.find_last_of('/') + 1);
+    const size_t dot = b.find_last_of('.');
+    return dot == std::string::npos ? b : b.substr(0, dot);
+}
+
+// A directory contributes its *.json files (sorted).
+std::vector<std::string> expand_inputs(const std::vector<std::string>& inputs) {
+    std::vector<std::string> clips;
+    for (const std::string& in : inputs) {
+        if (!is_dir(in)) {
+            clips.push_back(in);
+            continue;
+        }
+        std::vector<std::string> found;
+        if (DIR* d = opendir(in.c_str())) {
+            while (dirent* e = readdir(d)) {
+                const std::string n = e->d_name;
+                if (n.size() > 5 && n.compare(n.size() - 5, 5, ".json") == 0) found.push_back(in + "/" + n);
+            }
+            closedir(d);
+        }
+        if (found.empty()) dd::fail("%s: no .json clip files in this folder", in.c_str());
+        std::sort(found.begin(), found.end());
+        clips.insert(clips.end(), found.begin(), found.end());
+    }
+    return clips;
+}
+
+// gguf-weights/ next to the working directory or the binary's source tree: prefer DrivingDepth
+// models over DA3-only ones, then the larger (higher-precision) file.
+std::string find_default_model() {
+    std::vector<std::string> dirs = {"gguf-weights"};
+    char exe[4096] = {0};
+    if (readlink("/proc/self/exe", exe, sizeof exe - 1) > 0) dirs.push_back(dirname_of(dirname_of(dirname_of(exe))) + "/gguf-weights");
+    std::string best;
+    long long best_score = -1;
+    for (const std::string& dir : dirs) {
+        DIR* d = opendir(dir.c_str());
+        if (!d) continue;
+        while (dirent* e = readdir(d)) {
+            const std::string n = e->d_name;
+            if (n.size() < 6 || n.compare(n.size() - 5, 5, ".gguf") != 0) continue;
+            struct stat st{};
+            const std::string p = dir + "/" + n;
+            if (stat(p.c_str(), &st) != 0) continue;
+            const long long score = (n.find("drivingdepth") != std::string::npos ? (1LL << 50) : 0) + st.st_size;
+            if (score > best_score) {
+                best_score = score;
+                best = p;
+            }
+        }
+        closedir(d);
+        if (!best.empty()) break;
+    }
+    return best;
+}
+
+void remove_tree(const std::string& p) {
+    if (is_dir(p)) {
+        if (DIR* d = opendir(p.c_str())) {
+            while (dirent* e = readdir(d)) {
+                const std::string n = e->d_name;
+                if (n != "." && n != "..") remove_tree(p + "/" + n);
+            }
+            closedir(d);
+        }
+        rmdir(p.c_str());
+    } else {
+        unlink(p.c_str());
+    }
+}
+
+int exit_for(dd_status s) {
+    switch (s) {
+    case DD_OK: return kOk;
+    case DD_ERR_INVALID_ARGUMENT:
+    case DD_ERR_INPUT: return kBadInput;
+    case DD_ERR_MODEL:
+    case DD_ERR_BACKEND: return kBadModel;
+    default: return kFailure;
+    }
+}
+
+struct ProgressBridge {
+    Progress* p;
+    static int call(const char* stage, float fraction, void* user) {
+        static_cast<ProgressBridge*>(user)->p->update(stage, fraction);
+        return 1;
+    }
+};
+
+int run_one(const std::string& clip_path, const std::string& out_dir, dd_model* model, const RunContext& base,
+            const Options& o, Progress& progress) {
+    dd::ClipJsonInfo info;
+    dd::ClipLoadOptions lo;
+    lo.lidar = !o.no_lidar;
+    dd::RawClip raw;
+    try {
+        raw = dd::load_clip_json(clip_path, lo, &info);
+        if (o.lidar_keep < 1.0) keep_lidar_fraction(raw, o.lidar_keep, o.seed);
+    } catch (const dd::Error& e) {
+        std::fprintf(stderr, "dd-run: %s\n", e.what());
+        return kBadInput;
+    }
+    CClip c = to_c_clip(raw);
+    ProgressBridge bridge{&progress};
+    dd_run_params rp = dd_run_default_params();
+    rp.mode = o.mode;
+    rp.progress = &ProgressBridge::call;
+    rp.progress_user = &bridge;
+    dd_result* res = nullptr;
+    const dd_status st = dd_run(model, &c.clip, &rp, &res);
+    if (st != DD_OK) {
+        std::fprintf(stderr, "\ndd-run: %s: %s\n", clip_path.c_str(), dd_last_error());
+        return exit_for(st);
+    }
+    const char* modes[] = {"auto", "drivingdepth", "da3-roe", "da3"};
+    progress.note(std::string("mode ") + modes[dd_result_mode(res)] + " (" + dd_result_mode_reason(res) + "), scale " +
+                  std::to_string(dd_result_scale(res)));
+    // Outputs go to a fresh folder that replaces out_dir only when complete.
+    const std::string partial = out_dir + ".partial-" + std::to_string(getpid());
+    RunContext ctx = base;
+    ctx.raw = &raw;
+    ctx.info = &info;
+    try {
+        remove_tree(partial);
+        write_clip_outputs(partial, res, ctx);
+        if (exists(out_dir)) {
+            const std::string old = out_dir + ".old-" + std::to_string(getpid());
+            if (rename(out_dir.c_str(), old.c_str()) != 0) dd::fail("%s: cannot replace the existing folder", out_dir.c_str());
+            remove_tree(old);
+        }
+        if (rename(partial.c_str(), out_dir.c_str()) != 0) dd::fail("%s: cannot create the output folder", out_dir.c_str());
+    } catch (const dd::Error& e) {
+        remove_tree(partial);
+        dd_result_free(res);
+        std::fprintf(stderr, "dd-run: %s\n", e.what());
+        return kFailure;
+    }
+    progress.note("outputs: " + out_dir);
+    progress.finish_clip(dd_result_seconds(res));
+    if (!o.quiet && !o.json) std::printf("%s\n", out_dir.c_str());
+    dd_result_free(res);
+    return kOk;
+}
+
+} // namespace
+
+int main(int argc, char** argv) {
+    Options o;
+    for (int i = 1; i < argc; ++i) {
+        const std::string a = argv[i];
+        auto value = [&]() -> std::string {
+            if (i + 1 >= argc) {
+                std::fprintf(stderr, "dd-run: option %s needs a value\n", a.c_str());
+                std::exit(kBadInput);
+            }
+            return argv[++i];
+        };
+        if (a == "--help" || a == "-h") { usage(stdout); return kOk; }
+        else if (a == "--model") o.model = value();
+        else if (a == "--out") o.out = value();
+        else if (a == "--threads") o.threads = std::atoi(value().c_str());
+        else if (a == "--no-lidar") o.no_lidar = true;
+        else if (a == "--quiet") o.quiet = true;
+        else if (a == "--json") o.json = true;
+        else if (a == "--seed") o.seed = uint32_t(std::strtoul(value().c_str(), nullptr, 10));
+        else if (a == "--lidar-keep") {
+            o.lidar_keep = std::atof(value().c_str());
+            if (!(o.lidar_keep > 0 && o.lidar_keep <= 1)) {
+                std::fprintf(stderr, "dd-run: --lidar-keep must be in (0, 1]\n");
+                return kBadInput;
+            }
+        } else if (a == "--mode") {
+            const std::string m = value();
+            if (m == "auto") o.mode = DD_MODE_AUTO;
+            else if (m == "drivingdepth") o.mode = DD_MODE_DRIVINGDEPTH;
+            else if (m == "da3-roe") o.mode = DD_MODE_DA3_ROE;
+            else if (m == "da3") o.mode = DD_MODE_DA3;
+            else { std::fprintf(stderr, "dd-run: --mode must be auto, drivingdepth, da3-roe or da3\n"); return kBadInput; }
+        } else if (!a.empty() && a[0] == '-') {
+            std::fprintf(stderr, "dd-run: unknown option '%s'\n", a.c_str());
+            usage(stderr);
+            return kBadInput;
+        } else {
+            o.inputs.push_back(a);
+        }
+    }
+    if (o.inputs.empty()) {
+        usage(stderr);
+        return kBadInput;
+    }
+    std::vector<std::string> clips;
+    try {
+        clips = expand_inputs(o.inputs);
+    } catch (const dd::Error& e) {
+        std::fprintf(stderr, "dd-run: %s\n", e.what());
+        return kBadInput;
+    }
+    Progress progress(o.quiet ? ProgressStyle::Quiet : o.json ? ProgressStyle::Json
+                                                              : isatty(2) ? ProgressStyle::Bar : ProgressStyle::Lines);
+    // The model: --model, else the first clip's "model", else gguf-weights/.
+    std::string model_path = o.model;
+    if (model_path.empty()) {
+        try {
+            dd::ClipJsonInfo info;
+            dd::ClipLoadOptions lo;
+            lo.lidar = false;
+            dd::load_clip_json(clips[0], lo, &info);
+            model_path = info.model;
+        } catch (const dd::Error& e) {
+            std::fprintf(stderr, "dd-run: %s\n", e.what());
+            return kBadInput;
+        }
+    }
+    if (model_path.empty()) model_path = find_default_model();
+    if (model_path.empty()) {
+        std::fprintf(stderr,
+                     "dd-run: no model given: pass --model F.gguf, set \"model\" in the clip.json, or put a GGUF file in "
+                     "gguf-weights/ (gguf-weights/README.md explains how to download and convert the real weights)\n");
+        return kBadModel;
+    }
+    dd_model_params mp = dd_model_default_params();
+    mp.n_threads = o.threads;
+    dd_model* model = nullptr;
+    if (dd_model_load(model_path.c_str(), &mp, &model) != DD_OK) {
+        std::fprintf(stderr, "dd-run: %s\n", dd_last_error());
+        return kBadModel;
+    }
+    RunContext base;
+    base.model_path = model_path;
+    std::memset(&base.model, 0, sizeof base.model);
+    base.model.struct_size = sizeof base.model;
+    dd_model_get_info(model, &base.model);
+    base.backend = "cpu";
+    base.threads = o.threads;
+    progress.note("model " + model_path + " (" + base.model.weight_type + (base.model.has_adapter ? ", DrivingDepth" : ", DA3 only") + ")");
+
+    int worst = kOk;
+    for (size_t i = 0; i < clips.size(); ++i) {
+        std::string out = o.out.empty() ? dirname_of(clips[i]) + "/dd-out" : o.out;
+        if (clips.size() > 1) out += "/" + stem_of(clips[i]);
+        progress.start_clip(clips[i], int(i) + 1, int(clips.size()));
+        const int rc = run_one(clips[i], out, model, base, o, progress);
+        if (rc != kOk && worst == kOk) worst = rc;
+    }
+    dd_model_free(model);
+    return worst;
+}

@@ -1,0 +1,66 @@
+#include "progress.h"
+
+#include <cstdio>
+
+#include <nlohmann/json.hpp>
+
+void Progress::start_clip(const std::string& clip, int index, int count) {
+    clip_ = clip;
+    stage_.clear();
+    t0_ = std::chrono::steady_clock::now();
+    last_ = -1;
+    last_pct_ = -1;
+    if (style_ == ProgressStyle::Json)
+        std::fprintf(stderr, "%s\n", nlohmann::json{{"event", "clip"}, {"clip", clip}, {"index", index}, {"count", count}}.dump().c_str());
+    else if (style_ != ProgressStyle::Quiet)
+        std::fprintf(stderr, "[%d/%d] %s\n", index, count, clip.c_str());
+}
+
+void Progress::update(const std::string& stage, double fraction) {
+    if (style_ == ProgressStyle::Quiet) return;
+    const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0_).count();
+    const double eta = fraction > 0.02 ? elapsed * (1 - fraction) / fraction : -1;
+    const int pct = int(fraction * 100);
+    const bool new_stage = stage != stage_;
+    stage_ = stage;
+    if (style_ == ProgressStyle::Bar) {
+        if (pct == last_pct_ && !new_stage && elapsed - last_ < 0.5) return;
+        last_ = elapsed;
+        last_pct_ = pct;
+        const int width = 30, fill = int(fraction * width);
+        std::fprintf(stderr, "\r  [%.*s%*s] %3d%%  %-20s %6.1fs", fill, "##############################", width - fill, "",
+                     pct, stage.c_str(), elapsed);
+        if (eta >= 0) std::fprintf(stderr, "  ETA %5.1fs", eta);
+        std::fflush(stderr);
+        return;
+    }
+    // Lines / JSON: one line per 10 % (stages interleave as the schedule walks the images).
+    if (last_pct_ >= 0 && pct / 10 == last_pct_ / 10) return;
+    last_pct_ = pct;
+    if (style_ == ProgressStyle::Json) {
+        nlohmann::json j{{"event", "progress"}, {"stage", stage}, {"fraction", fraction}, {"elapsed_s", elapsed}};
+        if (eta >= 0) j["eta_s"] = eta;
+        std::fprintf(stderr, "%s\n", j.dump().c_str());
+    } else {
+        std::fprintf(stderr, "  %3d%% %s, %.1fs elapsed%s\n", pct, stage.c_str(), elapsed,
+                     eta >= 0 ? (", ETA " + std::to_string(int(eta + 0.5)) + "s").c_str() : "");
+    }
+}
+
+void Progress::note(const std::string& text) {
+    if (style_ == ProgressStyle::Quiet) return;
+    if (style_ == ProgressStyle::Bar && last_pct_ >= 0) std::fprintf(stderr, "\n");
+    if (style_ == ProgressStyle::Json) std::fprintf(stderr, "%s\n", nlohmann::json{{"event", "note"}, {"text", text}}.dump().c_str());
+    else std::fprintf(stderr, "  %s\n", text.c_str());
+    last_pct_ = -1;
+}
+
+void Progress::finish_clip(double seconds) {
+    if (style_ == ProgressStyle::Quiet) return;
+    if (style_ == ProgressStyle::Json) {
+        std::fprintf(stderr, "%s\n", nlohmann::json{{"event", "done"}, {"clip", clip_}, {"seconds", seconds}}.dump().c_str());
+        return;
+    }
+    if (style_ == ProgressStyle::Bar) std::fprintf(stderr, "\n");
+    std::fprintf(stderr, "  done in %.1fs\n", seconds);
+}

@@ -1,0 +1,23 @@
+// Progress on stderr for dd-run: a live bar on a terminal, plain lines otherwise, JSON lines
+// with --json, nothing with --quiet. Elapsed time and an ETA from the fraction done.
+#pragma once
+#include <chrono>
+#include <string>
+
+enum class ProgressStyle { Quiet, Bar, Lines, Json };
+
+class Progress {
+public:
+    explicit Progress(ProgressStyle style) : style_(style) {}
+    void start_clip(const std::string& clip, int index, int count);
+    void update(const std::string& stage, double fraction);  // fraction of the network done
+    void note(const std::string& text);                      // one line, e.g. the chosen mode
+    void finish_clip(double seconds);
+
+private:
+    ProgressStyle style_;
+    std::string clip_, stage_;
+    std::chrono::steady_clock::time_point t0_;
+    double last_ = -1;
+    int last_pct_ = -1;
+};

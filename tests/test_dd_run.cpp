@@ -1,0 +1,214 @@
+// dd-run end to end on the drivingdepth-tiny clip written as a clip.json (PNG images, poses,
+// per-view LiDAR depth maps as .npy): outputs against the upstream fixture and, bit for bit,
+// against the C API on the same clip; every bad-input class with its message and exit code.
+#include <doctest/doctest.h>
+
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "api/raw_clip_bridge.h"
+#include "dd.h"
+#include "pipeline/clip_json.h"
+#include "pipeline/image_write.h"
+#include "pipeline/npy.h"
+#include "tensor/safetensors.h"
+#include "test_util.h"
+
+using nlohmann::json;
+
+namespace {
+
+std::string bin(const char* tool) {
+    const char* d = std::getenv("DD_BIN_DIR");
+    return std::string(d ? d : "build/bin") + "/" + tool;
+}
+
+std::string tiny_model() {
+    const char* d = std::getenv("DD_BUILD_DIR");
+    return std::string(d ? d : "build") + "/gguf/drivingdepth-tiny-f32.gguf";
+}
+
+int run(const std::string& cmd, std::string* out) {
+    FILE* p = popen((cmd + " 2>&1").c_str(), "r");
+    REQUIRE(p != nullptr);
+    char buf[4096];
+    out->clear();
+    while (size_t n = fread(buf, 1, sizeof buf, p)) out->append(buf, n);
+    const int st = pclose(p);
+    return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+}
+
+std::string temp_dir() {
+    char tmpl[] = "/tmp/dd-run-test-XXXXXX";
+    REQUIRE(mkdtemp(tmpl) != nullptr);
+    return tmpl;
+}
+
+void write_text(const std::string& path, const std::string& text) { std::ofstream(path) << text; }
+
+// The fixture's clip as files; returns the clip.json document (written to dir/clip.json).
+json write_tiny_clip(const std::string& dir) {
+    auto in = dd::SafetensorsFile::open(ddtest::data_dir() + "/drivingdepth-tiny/inputs.safetensors");
+    const auto img = in->to_floats("image_u8"), K = in->to_floats("intrinsics");
+    const auto w2c = in->to_floats("origin_extrinsics_w2c"), lidar = in->to_floats("sparse_depth");
+    const int S = 12, H = 42, W = 70;
+    const char* cams[] = {"CAM_FRONT_LEFT", "CAM_FRONT", "CAM_FRONT_RIGHT", "CAM_BACK_RIGHT", "CAM_BACK", "CAM_BACK_LEFT"};
+    json frames = json::array();
+    for (int t = 0; t < 2; ++t) {
+        json views = json::array();
+        for (int v = 0; v < 6; ++v) {
+            const int s = t * 6 + v;
+            std::vector<uint8_t> rgb(size_t(H * W * 3));
+            for (size_t i = 0; i < rgb.size(); ++i) rgb[i] = uint8_t(img[size_t(s) * rgb.size() + i]);
+            const std::string name = std::string(cams[v]) + "_" + std::to_string(t);
+            dd::write_png_rgb8(dir + "/" + name + ".png", rgb.data(), W, H);
+            dd::write_npy_f32(dir + "/" + name + ".npy", &lidar[size_t(s) * H * W], {H, W});
+            json k = json::array(), pose = json::array();
+            for (int r = 0; r < 3; ++r) k.push_back({K[size_t(s) * 9 + r * 3], K[size_t(s) * 9 + r * 3 + 1], K[size_t(s) * 9 + r * 3 + 2]});
+            for (int r = 0; r < 4; ++r) {
+                json row = json::array();
+                for (int c = 0; c < 4; ++c) row.push_back(r == 3 ? (c == 3 ? 1.0 : 0.0) : w2c[size_t(s) * 16 + r * 4 + c]);
+                pose.push_back(row);
+            }
+            views.push_back({{"image", name + ".png"}, {"K", k}, {"pose", pose}, {"convention", "world_to_cam"},
+                             {"sparse_depth", {{"path", name + ".npy"}, {"format", "npy"}}}});
+        }
+        frames.push_back({{"views", views}});
+    }
+    json clip = {{"version", 1}, {"cameras", std::vector<std::string>(cams, cams + 6)}, {"frames", frames}};
+    write_text(dir + "/clip.json", clip.dump(1));
+    return clip;
+}
+
+std::vector<float> read_npy(const std::string& path, size_t n) {
+    std::ifstream f(path, std::ios::binary);
+    std::vector<char> bytes((std::istreambuf_iterator<char>(f)), {});
+    REQUIRE(bytes.size() >= n * 4);
+    std::vector<float> v(n);
+    std::memcpy(v.data(), bytes.data() + bytes.size() - n * 4, n * 4);
+    return v;
+}
+
+} // namespace
+
+TEST_CASE("dd-run on the tiny clip: outputs, upstream agreement, and the C API bit for bit") {
+    const std::string dir = temp_dir();
+    write_tiny_clip(dir);
+    std::string out;
+    const int rc = run(bin("dd-run") + " " + dir + "/clip.json --model " + tiny_model() + " --threads 2", &out);
+    INFO(out);
+    REQUIRE(rc == 0);
+    const std::string res = dir + "/dd-out";
+    json summary = json::parse(std::ifstream(res + "/summary.json"));
+    CHECK(summary["mode"] == "drivingdepth");
+    CHECK(summary["samples"].size() == 12);
+    CHECK(summary["metrics_avg"]["n_samples"] == 12);
+    for (const char* f : {"/points.ply", "/depth/CAM_FRONT_0.png", "/depth_vis/CAM_FRONT_0.png", "/sky_mask/CAM_BACK_1.png",
+                          "/pix_scale/CAM_FRONT_LEFT_1.png", "/confidence/CAM_FRONT_LEFT_1.png"}) {
+        struct stat st{};
+        CHECK_MESSAGE(stat((res + f).c_str(), &st) == 0, f);
+    }
+    // Against upstream: the network is exact (dd-parity), here the difference is the packer's
+    // choice among equidistant LiDAR candidates (tiny README), so compare robustly.
+    auto expected = dd::SafetensorsFile::open(ddtest::data_dir() + "/drivingdepth-tiny/expected.safetensors");
+    const auto ref = expected->to_floats("output.depth");
+    const float sg_ref = expected->to_floats("output.scale_factor")[0];
+    CHECK(std::fabs(summary["scale_factor"].get<float>() - sg_ref) / sg_ref < 1e-4);
+    const char* cams[] = {"CAM_FRONT_LEFT", "CAM_FRONT", "CAM_FRONT_RIGHT", "CAM_BACK_RIGHT", "CAM_BACK", "CAM_BACK_LEFT"};
+    std::vector<double> rel;
+    std::vector<std::vector<float>> ours;
+    for (int s = 0; s < 12; ++s) {
+        ours.push_back(read_npy(res + "/depth/" + cams[s % 6] + "_" + std::to_string(s / 6) + ".npy", 42 * 70));
+        for (int i = 0; i < 42 * 70; ++i) rel.push_back(std::fabs(ours.back()[size_t(i)] - ref[size_t(s * 2940 + i)]) / ref[size_t(s * 2940 + i)]);
+    }
+    std::sort(rel.begin(), rel.end());
+    CHECK(rel[rel.size() / 2] < 1e-4);        // median
+    CHECK(rel[rel.size() * 99 / 100] < 1e-2); // 99th percentile: pixels near the tied LiDAR samples
+
+    // The C API on the same clip gives the same bits.
+    dd::ClipJsonInfo info;
+    dd::RawClip raw = dd::load_clip_json(dir + "/clip.json", dd::ClipLoadOptions{}, &info);
+    CClip c = to_c_clip(raw);
+    dd_model_params mp = dd_model_default_params();
+    mp.n_threads = 2;
+    dd_model* m = nullptr;
+    REQUIRE(dd_model_load(tiny_model().c_str(), &mp, &m) == DD_OK);
+    dd_result* r = nullptr;
+    REQUIRE(dd_run(m, &c.clip, nullptr, &r) == DD_OK);
+    for (int s = 0; s < 12; ++s) CHECK(std::memcmp(dd_result_depth(r, s), ours[size_t(s)].data(), 42 * 70 * 4) == 0);
+    dd_result_free(r);
+    dd_model_free(m);
+}
+
+TEST_CASE("dd-run without LiDAR on a model without a camera decoder explains itself (exit 3)") {
+    const std::string dir = temp_dir();
+    write_tiny_clip(dir);
+    std::string out;
+    CHECK(run(bin("dd-run") + " " + dir + "/clip.json --no-lidar --quiet --model " + tiny_model(), &out) == 3);
+    CHECK(out.find("the clip has no LiDAR and the model has no camera decoder") != std::string::npos);
+    struct stat st{};
+    CHECK(stat((dir + "/dd-out").c_str(), &st) != 0);  // no partial outputs
+}
+
+TEST_CASE("dd-run bad input: one clear message naming file and field, exit 2 or 3") {
+    const std::string dir = temp_dir();
+    const json good = write_tiny_clip(dir);
+    auto run_with = [&](const json& clip, const std::string& extra = "") {
+        write_text(dir + "/bad.json", clip.dump());
+        std::string out;
+        const int rc = run(bin("dd-run") + " " + dir + "/bad.json --quiet " + (extra.empty() ? "--model " + tiny_model() : extra), &out);
+        return std::make_pair(rc, out);
+    };
+    auto expect = [&](std::pair<int, std::string> got, int code, const std::string& msg) {
+        INFO(got.second);
+        CHECK(got.first == code);
+        CHECK(got.second.find(msg) != std::string::npos);
+    };
+    {
+        write_text(dir + "/bad.json", "{\"version\": 1, \"cameras\": [");
+        std::string out;
+        const int rc = run(bin("dd-run") + " " + dir + "/bad.json --quiet --model " + tiny_model(), &out);
+        CHECK(rc == 2);
+        CHECK(out.find("bad.json") != std::string::npos);
+    }
+    json j = good;
+    j["frames"][0]["views"][1].erase("K");
+    expect(run_with(j), 2, "frames[0].views[1].K");
+    j = good;
+    j["frames"][1]["views"][2]["K"] = json::array({1, 2, 3});
+    expect(run_with(j), 2, "frames[1].views[2].K");
+    j = good;
+    j["frames"][0]["views"][0]["image"] = "missing.png";
+    expect(run_with(j), 2, "missing.png");
+    write_text(dir + "/corrupt.png", "not a png at all");
+    j = good;
+    j["frames"][0]["views"][3]["image"] = "corrupt.png";
+    expect(run_with(j), 2, "corrupt.png");
+    j = good;
+    j["frames"][0]["views"][4]["sparse_depth"]["path"] = "nope.npy";
+    expect(run_with(j), 2, "nope.npy");
+    // Model problems: not a GGUF file, a truncated one.
+    write_text(dir + "/model.gguf", "this is not a model");
+    expect(run_with(good, "--model " + dir + "/model.gguf"), 3, dir + "/model.gguf");
+    {
+        std::ifstream src(tiny_model(), std::ios::binary);
+        std::vector<char> bytes((std::istreambuf_iterator<char>(src)), {});
+        std::ofstream(dir + "/cut.gguf", std::ios::binary).write(bytes.data(), long(bytes.size() / 2));
+    }
+    expect(run_with(good, "--model " + dir + "/cut.gguf"), 3, "cut.gguf");
+    expect(run_with(good, "--model " + tiny_model() + " --mode da3"), 3, "mode da3 needs the official camera decoder");
+    struct stat st{};
+    CHECK(stat((dir + "/dd-out").c_str(), &st) != 0);
+    std::string out;
+    CHECK(run(bin("dd-run") + " --bogus", &out) == 2);
+    CHECK(out.find("unknown option '--bogus'") != std::string::npos);
+}
