@@ -14,6 +14,9 @@
 #include "tensor/cpu/kernels.h"
 #include "tensor/error.h"
 #include "tensor/gguf.h"
+#ifdef DD_WITH_CUDA
+#include "tensor/cuda/cuda_backend.h"
+#endif
 
 using namespace dd;
 
@@ -63,7 +66,8 @@ int bench_model(const std::vector<std::string>& args) {
     ClipShape clip;
     clip.T = 1;
     clip.V = 6;
-    int threads = 0;
+    int threads = 0, runs = 1;
+    std::string backend_name = "cpu";
     for (size_t i = 0; i < args.size(); ++i) {
         const std::string& a = args[i];
         auto value = [&]() -> std::string {
@@ -73,10 +77,15 @@ int bench_model(const std::vector<std::string>& args) {
         if (a == "--frames") clip.T = std::atoi(value().c_str());
         else if (a == "--views") clip.V = std::atoi(value().c_str());
         else if (a == "--threads") threads = std::atoi(value().c_str());
+        else if (a == "--backend") backend_name = value();
+        else if (a == "--runs") runs = std::atoi(value().c_str());
         else if (!a.empty() && a[0] == '-') fail("unknown option '%s'", a.c_str());
         else path = a;
     }
-    if (path.empty()) fail("usage: dd-bench model MODEL.gguf [--frames T] [--views V] [--threads N]");
+    if (path.empty())
+        fail("usage: dd-bench model MODEL.gguf [--frames T] [--views V] [--threads N] [--backend cpu|cuda|cuda:bf16]\n"
+             "       [--runs N]  (N > 1: the first run warms up, e.g. uploads weights to the GPU; the last is reported)");
+    if (runs < 1) fail("--runs must be positive");
     if (clip.T < 1 || clip.V < 1) fail("--frames and --views must be positive");
     auto t_load = std::chrono::steady_clock::now();
     auto model = GgufFile::open(path);
@@ -98,7 +107,7 @@ int bench_model(const std::vector<std::string>& args) {
     NetworkOutputs net = build_network(weights, hp, in, clip, NetworkOptions{});
     for (Tensor* t : {net.prior_depth, net.prior_conf, net.pix_scale, net.pix_conf, net.sky})
         if (t) g.output(t);
-    auto backend = make_backend("cpu", threads);
+    auto backend = make_backend(backend_name, threads);
     ComputeOptions opt;
     opt.profile = true;
     int last_pct = -1;
@@ -109,28 +118,36 @@ int bench_model(const std::vector<std::string>& args) {
         return true;
     };
     const double load_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_load).count();
-    auto t0 = std::chrono::steady_clock::now();
-    backend->compute(g, opt);
-    const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    std::fprintf(stderr, "\n");
+    double wall = 0;
+    for (int r = 0; r < runs; ++r) {
+        auto t0 = std::chrono::steady_clock::now();
+        backend->compute(g, opt);
+        wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        std::fprintf(stderr, "\n  run %d: %.3f s\n", r + 1, wall);
+    }
 
-    std::printf("dd-bench model: %s, %d frame(s) x %d views at %dx%d, %d threads, isa %s\n", path.c_str(), clip.T,
-                clip.V, clip.W, clip.H, cpu::threads(), cpu::isa_name(cpu::active_isa()));
+    std::printf("dd-bench model: %s, %d frame(s) x %d views at %dx%d, backend %s, %d threads, isa %s\n", path.c_str(),
+                clip.T, clip.V, clip.W, clip.H, backend->name().c_str(), cpu::threads(), cpu::isa_name(cpu::active_isa()));
     std::printf("\n| stage | s | GFLOP | GFLOP/s |\n|---|---:|---:|---:|\n");
     double total_flops = 0;
     for (const StageStats& s : backend->stage_stats()) {
         if (s.seconds == 0 && s.flops == 0) continue;
         total_flops += s.flops;
-        std::printf("| %s | %.2f | %.0f | %.1f |\n", s.name.c_str(), s.seconds, s.flops * 1e-9,
+        std::printf("| %s | %.3f | %.0f | %.1f |\n", s.name.c_str(), s.seconds, s.flops * 1e-9,
                     s.seconds > 0 ? s.flops * 1e-9 / s.seconds : 0.0);
     }
     std::printf("\n| op | count | s | GFLOP/s |\n|---|---:|---:|---:|\n");
     for (const OpStats& s : backend->stats())
-        std::printf("| %s | %d | %.2f | %.1f |\n", op_name(s.op), s.count, s.seconds,
+        std::printf("| %s | %d | %.3f | %.1f |\n", op_name(s.op), s.count, s.seconds,
                     s.seconds > 0 ? s.flops * 1e-9 / s.seconds : 0.0);
     std::printf("\nwall %.1f s (load %.2f s), %.0f GFLOP, %.1f GFLOP/s; planner peak %.2f GB (%.2f GB without reuse); "
                 "peak RSS %.2f GB\n",
                 wall, load_s, total_flops * 1e-9, total_flops * 1e-9 / wall, backend->peak_bytes() / 1e9,
                 backend->naive_bytes() / 1e9, peak_rss_gb());
+#ifdef DD_WITH_CUDA
+    if (auto* cb = dynamic_cast<cuda::CudaBackend*>(backend.get()))
+        std::printf("device memory in use after the run: %.2f GB (arena, cached weights, scratch pool)\n",
+                    cb->device_bytes_in_use() / 1e9);
+#endif
     return 0;
 }

@@ -28,14 +28,15 @@ using namespace dd;
 namespace {
 
 struct Options {
-    std::string fixture, gguf;
+    std::string fixture, gguf, backend = "cpu";
     int threads = 0;
     double tol = 1e-4;
     bool verbose = false;
 };
 
 void usage() {
-    std::puts("usage: dd-parity FIXTURE_DIR [--gguf MODEL.gguf] [--threads N] [--tol 1e-4] [--verbose]\n"
+    std::puts("usage: dd-parity FIXTURE_DIR [--gguf MODEL.gguf] [--backend cpu|cuda|cuda:bf16] [--threads N] [--tol 1e-4]\n"
+              "                 [--verbose]\n"
               "Runs the network on FIXTURE_DIR/inputs.safetensors and compares with expected.safetensors.\n"
               "Without --gguf, FIXTURE_DIR/model.safetensors (+ config.json) is converted to F32 first.\n"
               "Error measure per tensor: max|ours - expected| / max|expected| (scale-aware relative).");
@@ -99,7 +100,7 @@ int run(const Options& o) {
     NetworkOutputs net = build_network(weights, hp, in, clip, nopt);
     for (auto& [name, t] : net.named)
         if (expected->find(name)) g.output(t);
-    auto backend = make_backend("cpu", o.threads);
+    auto backend = make_backend(o.backend, o.threads);
     backend->compute(g);
 
     std::vector<Row> rows;
@@ -210,8 +211,8 @@ int run(const Options& o) {
         std::printf("| %s | %s | %.3g | %.3g | %s |\n", r.name.c_str(), r.shape.c_str(), r.abs_err, r.rel_err,
                         r.ok ? "ok" : "FAIL");
     }
-    std::printf("\n%s: %zu tensors compared, %d over tolerance %.1g; activation arena %.1f MB (%.1f MB without reuse)\n",
-                dir.c_str(), rows.size(), failed, o.tol, backend->peak_bytes() / 1e6, backend->naive_bytes() / 1e6);
+    std::printf("\n%s (backend %s): %zu tensors compared, %d over tolerance %.1g; activation arena %.1f MB (%.1f MB without reuse)\n",
+                dir.c_str(), backend->name().c_str(), rows.size(), failed, o.tol, backend->peak_bytes() / 1e6, backend->naive_bytes() / 1e6);
     return failed ? 1 : 0;
 }
 
@@ -230,6 +231,7 @@ int main(int argc, char** argv) {
         };
         if (a == "--help" || a == "-h") { usage(); return 0; }
         if (a == "--gguf") o.gguf = value();
+        else if (a == "--backend") o.backend = value();
         else if (a == "--threads") o.threads = std::atoi(value().c_str());
         else if (a == "--tol") o.tol = std::atof(value().c_str());
         else if (a == "--verbose") o.verbose = true;
