@@ -141,6 +141,7 @@ foreach(dir ${DD_TOOL_DIRS})
   if(IS_DIRECTORY ${dir} AND tool_sources)
     get_filename_component(tool ${dir} NAME)
     add_executable(${tool} ${tool_sources})
+    list(APPEND DD_TOOL_TARGETS ${tool})
     target_link_libraries(${tool} PRIVATE ddcore)
     if(TARGET ddconvert)  # converter library: dd-convert, dd-quantize, dd-parity
       target_link_libraries(${tool} PRIVATE ddconvert)
@@ -149,7 +150,29 @@ foreach(dir ${DD_TOOL_DIRS})
   endif()
 endforeach()
 
+# The demo clip for `make run` (scripts/run-demo.sh): generated, not committed, so it always
+# matches dd-synth. Ground truth also at 70x42, the bundled tiny model's input size (for dd-eval).
+if(TARGET dd-synth)
+  set(DD_DEMO_DIR ${CMAKE_BINARY_DIR}/demo)
+  add_custom_command(
+    OUTPUT ${DD_DEMO_DIR}/clip.json
+    COMMAND dd-synth --out ${DD_DEMO_DIR} --seed 1 --gt-size 70x42 --quiet
+    DEPENDS dd-synth
+    COMMENT "dd-synth -> ${DD_DEMO_DIR}/clip.json"
+    VERBATIM)
+  add_custom_target(dd_demo ALL DEPENDS ${DD_DEMO_DIR}/clip.json)
+endif()
+
+# ---- the C embedding example, on the shared library -------------------------------------
+find_path(STB_INCLUDE stb/stb_image.h REQUIRED)
+add_executable(c-embed ${CMAKE_SOURCE_DIR}/examples/c-embed/c_embed.c)
+target_include_directories(c-embed PRIVATE ${CMAKE_SOURCE_DIR}/ddcore/include ${STB_INCLUDE})
+target_compile_options(c-embed PRIVATE -std=c99 -Wall -Wextra)
+target_link_libraries(c-embed PRIVATE ddcore_shared m)
+set_target_properties(c-embed PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+
 # ---- tests -------------------------------------------------------------------------------
+list(APPEND DD_TOOL_TARGETS c-embed)
 if(DD_TESTS)
   enable_testing()
   add_subdirectory(tests)

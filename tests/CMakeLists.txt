@@ -15,6 +15,8 @@ foreach(src ${DD_TEST_SOURCES})
   endif()
   set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
   add_test(NAME ${name} COMMAND ${name} WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})
+  # Tests drive the tools (dd-run, dd-parity, ...): building a test builds them.
+  add_dependencies(${name} ${DD_TOOL_TARGETS})
   set_tests_properties(${name} PROPERTIES ENVIRONMENT
     "DD_TEST_DATA=${CMAKE_CURRENT_SOURCE_DIR}/data;DD_BIN_DIR=${CMAKE_BINARY_DIR}/bin;DD_BUILD_DIR=${CMAKE_BINARY_DIR}")
 endforeach()

@@ -24,7 +24,8 @@
 
 namespace ddtest {
 
-// A fresh directory under the system temp dir, removed with everything in it at scope exit.
+// A fresh directory under the system temp dir, removed with everything in it at scope exit
+// (kept when DD_TEST_KEEP_TMP is set).
 struct TempDir {
     std::string path;
     explicit TempDir(const std::string& tag = "dd") {
@@ -33,6 +34,7 @@ struct TempDir {
         path = tmpl;
     }
     ~TempDir() {
+        if (std::getenv("DD_TEST_KEEP_TMP")) return;  // for inspecting what a test wrote
         std::error_code ec;
         std::filesystem::remove_all(path, ec);
     }

@@ -125,7 +125,7 @@ TEST_CASE("conv2d with tiny cache blocks and many output channels") {
     for (cpu::Isa isa : kt::available_isas()) {
         cpu::set_isa(isa);
         for (bool tiny : {false, true}) {
-            const cpu::gemm::Kernel k = cpu::gemm::active_kernel(1 << 20);
+            const cpu::gemm::Kernel k = cpu::gemm::active_kernel(1 << 20, DType::F32);
             // Several row blocks, k blocks of 32, panels of three strips, sweeps of one strip.
             if (tiny) cpu::gemm::override_blocking(2 * k.mr, 32, 3 * k.nr, k.nr);
             for (int nt : {1, 2}) {

@@ -336,6 +336,22 @@ TEST_CASE("type rules: what stays f32, what falls back to f16, --keep") {
     CHECK(ty("anyview_head.resize_layers.0.weight", {256, 4, 4, 256}, DType::Q5_0, none).type == DType::Q5_0);
     CHECK(ty("cam_enc.pose_branch.fc1.weight", {9, 768}, DType::Q8_0, none).type == DType::F16);
 
+    // K-quants: rows of whole 256-element super-blocks take them; other rows fall back as in
+    // llama.cpp (q4_k -> q5_0, q5_k -> q5_1, q6_k -> q8_0), and to f16 when 32 does not fit either.
+    CHECK(ty("anyview.blk.0.attn.qkv.weight", {1536, 4608}, DType::Q4_K, none).type == DType::Q4_K);
+    CHECK(ty("metric.blk.0.mlp.fc2.weight", {4096, 1024}, DType::Q6_K, none).type == DType::Q6_K);
+    const TypeChoice k4 = ty("adapter.proj.weight", {96, 256}, DType::Q4_K, none);
+    CHECK(k4.type == DType::Q5_0);
+    CHECK(k4.reason == TypeReason::SuperBlockFallback);
+    CHECK(ty("adapter.proj.weight", {96, 256}, DType::Q5_K, none).type == DType::Q5_1);
+    CHECK(ty("adapter.proj.weight", {96, 256}, DType::Q6_K, none).type == DType::Q8_0);
+    const TypeChoice conv_k = ty("anyview_head.ref1.rcu1.conv1.weight", {3, 3, 256, 256}, DType::Q6_K, none);
+    CHECK(conv_k.type == DType::F16);
+    CHECK(conv_k.reason == TypeReason::BlockFallback);
+    CHECK(ty("anyview.blk.0.norm1.weight", {1536}, DType::Q4_K, none).type == DType::F32);
+    CHECK(parse_output_type("q4_k", "--type") == DType::Q4_K);
+    CHECK(parse_output_type("q5_K", "--type") == DType::Q5_K);  // ggml's spelling
+
     std::vector<KeepRule> keeps{parse_keep_rule("anyview.blk.*=f16"), parse_keep_rule("*.attn.qkv.*=q8_0")};
     CHECK(keeps[0].pattern == "anyview.blk.*");
     CHECK(keeps[0].type == DType::F16);
@@ -351,7 +367,7 @@ TEST_CASE("type rules: what stays f32, what falls back to f16, --keep") {
                       "--keep 'anyview.*': expected PATTERN=TYPE, e.g. 'anyview.blk.*.attn.*=f16'");
     CHECK_THROWS_WITH(parse_keep_rule("anyview.*=q3_k"),
                       "--keep 'anyview.*=q3_k': unknown output type 'q3_k' (expected one of "
-                      "f32|f16|bf16|q8_0|q4_0|q4_1|q5_0|q5_1)");
+                      "f32|f16|bf16|q8_0|q4_0|q4_1|q5_0|q5_1|q4_k|q5_k|q6_k)");
 }
 
 namespace {

@@ -207,6 +207,31 @@ TEST_CASE("dd-eval: the cap, PNG ground truth in cm, sky masks and images") {
     }
 }
 
+TEST_CASE("dd-eval: grouping by camera, frame and clip from the view names") {
+    REQUIRE(have_tool());
+    TempDir dir;
+    // Two clips; clipA in dd-run's frame<N>/CAMERA layout, clipB as CAMERA/FRAME.
+    const char* names[] = {"clipA/frame0/CAM_A", "clipA/frame1/CAM_A", "clipA/frame1/CAM_B", "clipB/CAM_A/3"};
+    for (int i = 0; i < 4; ++i) {
+        const std::vector<float> g = gt_view(i);
+        dd::write_npy_f32(dir.file("gt") + "/" + names[i] + ".npy", g.data(), {H, W});
+        std::vector<float> p = g;
+        for (float& x : p) x *= i < 3 ? 2.0f : 0.5f;  // clipA 2x too far, clipB 2x too near
+        dd::write_npy_f32(dir.file("pred") + "/" + names[i] + ".npy", p.data(), {H, W});
+    }
+    const Result r = dd_eval(dir.file("pred") + " " + dir.file("gt") + " --align clip --json " + dir.file("g.json"));
+    INFO(r.out);
+    CHECK(r.code == 0);
+    const nlohmann::json j = read_json(dir.file("g.json"));
+    CHECK(j.at("per_camera_metrics").at("CAM_A").at("n_samples").get<int>() == 3);
+    CHECK(j.at("per_camera_metrics").at("CAM_B").at("n_samples").get<int>() == 1);
+    CHECK(j.at("per_frame_idx_metrics").at("1").at("n_samples").get<int>() == 2);
+    CHECK(j.at("per_frame_idx_metrics").contains("3"));
+    CHECK(j.at("clip_scales").at("clipA").at("scale").get<double>() == doctest::Approx(0.5).epsilon(1e-6));
+    CHECK(j.at("clip_scales").at("clipB").at("scale").get<double>() == doctest::Approx(2.0).epsilon(1e-6));
+    CHECK(j.at("metrics_avg").at("absrel").get<double>() < 1e-6);
+}
+
 TEST_CASE("dd-eval: bad input gives one clear message and exit code 2") {
     REQUIRE(have_tool());
     TempDir dir;
@@ -266,6 +291,12 @@ TEST_CASE("dd-eval: bad input gives one clear message and exit code 2") {
         expect(dd_eval(pred + " " + gt + " --sky " + dir.file("sky")),
                "dd-eval: " + dir.file("sky") + "/CAM_B/frame0.png: missing (sky mask for view CAM_B/frame0)");
     }
-    // Nothing half-written: a failed run leaves no JSON behind.
-    CHECK(!std::filesystem::exists(dir.file("never.json")));
+    // Nothing half-written: a failed run leaves no JSON / CSV behind.
+    {
+        std::vector<float> d(W * H, 1.0f);
+        dd::write_npy_f32(pred + "/CAM_C/frame0.npy", d.data(), {H, W});
+        CHECK(dd_eval(pred + " " + gt + " --json " + dir.file("never.json") + " --csv " + dir.file("never.csv")).code == 2);
+        CHECK(!std::filesystem::exists(dir.file("never.json")));
+        CHECK(!std::filesystem::exists(dir.file("never.csv")));
+    }
 }

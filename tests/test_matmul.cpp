@@ -113,7 +113,7 @@ TEST_CASE("matmul with tiny cache blocks exercises every block boundary") {
     std::mt19937 rng(99);
     for (cpu::Isa isa : kt::available_isas()) {
         cpu::set_isa(isa);
-        const cpu::gemm::Kernel k = cpu::gemm::active_kernel(1 << 20);
+        const cpu::gemm::Kernel k = cpu::gemm::active_kernel(1 << 20, DType::F32);
         // Blocks of two row panels, one k block of 32 and panels of three strips.
         cpu::gemm::override_blocking(2 * k.mr, 32, 3 * k.nr);
         for (DType type : {DType::F32, DType::Q5_1, DType::BF16}) {

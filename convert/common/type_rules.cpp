@@ -8,8 +8,20 @@ namespace dd {
 
 namespace {
 
-const DType kOutputTypes[] = {DType::F32, DType::F16, DType::BF16, DType::Q8_0,
-                              DType::Q4_0, DType::Q4_1, DType::Q5_0, DType::Q5_1};
+const DType kOutputTypes[] = {DType::F32,  DType::F16,  DType::BF16, DType::Q8_0,
+                              DType::Q4_0, DType::Q4_1, DType::Q5_0, DType::Q5_1,
+                              DType::Q4_K, DType::Q5_K, DType::Q6_K};
+
+// llama.cpp's choice for rows a K-quant super-block does not fit: the 32-block type of similar
+// bits per weight (q4_k 4.5 -> q5_0 5.5, q5_k 5.5 -> q5_1 6, q6_k 6.56 -> q8_0 8.5).
+bool super_block_fallback(DType t, DType* out) {
+    switch (t) {
+    case DType::Q4_K: *out = DType::Q5_0; return true;
+    case DType::Q5_K: *out = DType::Q5_1; return true;
+    case DType::Q6_K: *out = DType::Q8_0; return true;
+    default: return false;
+    }
+}
 
 bool ends_with(const std::string& s, const std::string& suffix) {
     return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
@@ -50,6 +62,7 @@ const char* type_reason_name(TypeReason r) {
     case TypeReason::Embedding: return "embedding";
     case TypeReason::Tiny: return "tiny (< 1024 elements)";
     case TypeReason::BlockFallback: return "row not a multiple of the block: f16";
+    case TypeReason::SuperBlockFallback: return "row not a multiple of 256: q5_0 / q5_1 / q8_0";
     }
     return "?";
 }
@@ -66,6 +79,9 @@ TypeChoice choose_type(const std::string& name, const std::vector<int64_t>& ne, 
     else if (ne.size() <= 1) c = {DType::F32, TypeReason::OneDim};
     else if (is_embedding(name)) c = {DType::F32, TypeReason::Embedding};
     else if (numel < kTinyElements) c = {DType::F32, TypeReason::Tiny};
+    DType smaller;
+    if (ne[0] % dtype_traits(c.type).block_size != 0 && super_block_fallback(c.type, &smaller))
+        c = {smaller, TypeReason::SuperBlockFallback};
     if (ne[0] % dtype_traits(c.type).block_size != 0) c = {DType::F16, TypeReason::BlockFallback};
     return c;
 }

@@ -14,8 +14,9 @@ void usage(FILE* out) {
         "usage: dd-quantize IN.gguf OUT.gguf TYPE [--keep PATTERN=TYPE ...] [--quiet]\n"
         "\n"
         "Writes the model in IN.gguf with tensors of TYPE (%s), by the same rules as\n"
-        "dd-convert --type: norms, biases, embeddings, 1-D and tiny tensors stay f32; rows that do not\n"
-        "fill whole blocks (conv kernels) get f16; --keep PAT=TYPE sets the type of tensors whose GGUF name\n"
+        "dd-convert --type: norms, biases, embeddings, 1-D and tiny tensors stay f32; K-quant rows that are\n"
+        "not a multiple of 256 get q5_0 (q4_k), q5_1 (q5_k) or q8_0 (q6_k); rows that do not fill whole\n"
+        "blocks (conv kernels) get f16; --keep PAT=TYPE sets the type of tensors whose GGUF name\n"
         "matches the glob PAT (repeatable; last wins). IN must hold F32/F16/BF16 tensors (no double\n"
         "quantization). OUT is written as OUT.tmp and renamed when complete.\n",
         dd::output_type_list().c_str());

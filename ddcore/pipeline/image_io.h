@@ -35,7 +35,8 @@ Image16 decode_png_gray16(const uint8_t* data, size_t size, const std::string& n
 //  * shrinking on both axes otherwise: area-coverage weights per axis (OpenCV's
 //    computeResizeAreaTab), rows accumulated in float in OpenCV's order, rounded half to even;
 //  * enlarging on either axis: OpenCV's INTER_AREA enlarge rule, bilinear with area-mode
-//    coefficients in 11-bit fixed point.
+//    coefficients in 11-bit fixed point (OpenCV's SIMD rows round slightly differently: ±1 level).
+// pipeline.md §2 only needs the shrinking cases (1600x900 → 504x280).
 // Same size: a copy.
 void resize_area(const unsigned char* src, int src_w, int src_h, int channels, unsigned char* dst, int dst_w,
                  int dst_h);

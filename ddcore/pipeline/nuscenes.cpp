@@ -1,5 +1,6 @@
 #include "pipeline/nuscenes.h"
 
+#include <algorithm>
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
@@ -93,6 +94,34 @@ std::string relative_to(const std::string& target, const std::string& dir) {
     std::error_code ec;
     const fs::path rel = fs::relative(fs::absolute(target), fs::absolute(dir), ec);
     return ec || rel.empty() ? fs::absolute(target).string() : rel.generic_string();
+}
+
+// JSON with arrays of numbers on one line (matrix rows stay readable), objects indented.
+void pretty(const json& j, int indent, std::string& out) {
+    const std::string pad(size_t(indent) * 2, ' '), pad2(size_t(indent + 1) * 2, ' ');
+    if (j.is_object()) {
+        if (j.empty()) { out += "{}"; return; }
+        out += "{\n";
+        size_t k = 0;
+        for (auto it = j.begin(); it != j.end(); ++it, ++k) {
+            out += pad2 + json(it.key()).dump() + ": ";
+            pretty(it.value(), indent + 1, out);
+            out += k + 1 < j.size() ? ",\n" : "\n";
+        }
+        out += pad + "}";
+    } else if (j.is_array()) {
+        const bool flat = std::all_of(j.begin(), j.end(), [](const json& e) { return e.is_primitive(); });
+        if (flat) { out += j.dump(-1, ' ', false, json::error_handler_t::strict); return; }
+        out += "[\n";
+        for (size_t k = 0; k < j.size(); ++k) {
+            out += pad2;
+            pretty(j[k], indent + 1, out);
+            out += k + 1 < j.size() ? ",\n" : "\n";
+        }
+        out += pad + "]";
+    } else {
+        out += j.dump();
+    }
 }
 
 void write_atomic(const std::string& path, const std::string& text) {
@@ -235,7 +264,9 @@ NuscenesResult write_clips(const std::string& dataroot, const std::string& out_d
         char stem[32];
         std::snprintf(stem, sizeof stem, "_%03d.json", c.start);
         const std::string path = (fs::path(out_dir) / (c.scene_name + stem)).string();
-        write_atomic(path, clip.dump(1) + "\n");
+        std::string text;
+        pretty(clip, 0, text);
+        write_atomic(path, text + "\n");
         res.files.push_back(path);
     }
     return res;

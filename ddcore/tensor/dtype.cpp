@@ -22,7 +22,15 @@ const Entry kTypes[] = {
     {DType::Q5_0, {"q5_0", 32, 22, true}},
     {DType::Q5_1, {"q5_1", 32, 24, true}},
     {DType::Q8_0, {"q8_0", 32, 34, true}},
+    // K-quants: super-blocks of 256 (ggml's QK_K).
+    {DType::Q4_K, {"q4_k", 256, 144, true}},
+    {DType::Q5_K, {"q5_k", 256, 176, true}},
+    {DType::Q6_K, {"q6_k", 256, 210, true}},
 };
+
+// ggml writes the K-quant names with a capital K; accept that spelling too.
+const struct { const char* alias; DType type; } kAliases[] = {
+    {"q4_K", DType::Q4_K}, {"q5_K", DType::Q5_K}, {"q6_K", DType::Q6_K}};
 
 const Entry* find(uint32_t id) {
     for (const Entry& e : kTypes)
@@ -44,6 +52,12 @@ bool dtype_from_name(const std::string& name, DType* out) {
     for (const Entry& e : kTypes) {
         if (name == e.traits.name) {
             if (out) *out = e.type;
+            return true;
+        }
+    }
+    for (const auto& a : kAliases) {
+        if (name == a.alias) {
+            if (out) *out = a.type;
             return true;
         }
     }

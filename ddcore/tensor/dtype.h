@@ -15,6 +15,9 @@ enum class DType : uint32_t {
     Q5_0 = 6,
     Q5_1 = 7,
     Q8_0 = 8,
+    Q4_K = 12,
+    Q5_K = 13,
+    Q6_K = 14,
     I32 = 26,
     BF16 = 30,
 };
@@ -30,7 +33,8 @@ struct DTypeTraits {
 const DTypeTraits& dtype_traits(DType t);
 // True if `id` is one of the DType values above.
 bool dtype_is_known(uint32_t id);
-// Parse a lower-case name ("f32", "q4_1", ...); returns false if unknown.
+// Parse a lower-case name ("f32", "q4_1", "q4_k", ...; ggml's spelling "q4_K" is accepted for
+// the K-quants); returns false if unknown.
 bool dtype_from_name(const std::string& name, DType* out);
 const char* dtype_name(DType t);
 // Bytes used by a row of `n` elements; n must be a multiple of the block size.

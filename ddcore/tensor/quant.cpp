@@ -8,6 +8,7 @@
 #include <cstring>
 
 #include "error.h"
+#include "quant_k.h"
 
 // Keep a*b+c as two roundings even under -march=native: ggml's reference is written that
 // way, and a fused multiply-add can move a value across a truncation boundary.
@@ -305,6 +306,9 @@ void quantize_row(DType t, const float* x, void* dst, int64_t n) {
         for (int64_t i = 0; i < n / QK8_0; ++i) quantize_q8_0(x + i * QK8_0, y + i);
         return;
     }
+    case DType::Q4_K: return quantize_row_q4_k(x, static_cast<BlockQ4_K*>(dst), n);
+    case DType::Q5_K: return quantize_row_q5_k(x, static_cast<BlockQ5_K*>(dst), n);
+    case DType::Q6_K: return quantize_row_q6_k(x, static_cast<BlockQ6_K*>(dst), n);
     }
     fail("quantize_row: unhandled element type %s", dtype_name(t));
 }
@@ -352,6 +356,9 @@ void dequantize_row(DType t, const void* src, float* y, int64_t n) {
         for (int64_t i = 0; i < n / QK8_0; ++i) dequantize_q8_0(x + i, y + i * QK8_0);
         return;
     }
+    case DType::Q4_K: return dequantize_row_q4_k(static_cast<const BlockQ4_K*>(src), y, n);
+    case DType::Q5_K: return dequantize_row_q5_k(static_cast<const BlockQ5_K*>(src), y, n);
+    case DType::Q6_K: return dequantize_row_q6_k(static_cast<const BlockQ6_K*>(src), y, n);
     }
     fail("dequantize_row: unhandled element type %s", dtype_name(t));
 }

@@ -29,6 +29,25 @@ static_assert(sizeof(BlockQ5_0) == 22, "ggml layout");
 static_assert(sizeof(BlockQ5_1) == 24, "ggml layout");
 static_assert(sizeof(BlockQ8_0) == 34, "ggml layout");
 
+// K-quants: super-blocks of 256 elements split into sub-blocks that carry their own scale
+// (and min), those scales quantized again against fp16 super-block scales.
+constexpr int QK_K = 256;
+constexpr int K_SCALE_SIZE = 12;
+
+#pragma pack(push, 1)
+// 8 sub-blocks of 32: x = d * sc_j * q - dmin * m_j, sc_j and m_j 6-bit, packed into
+// scales[12] as ggml's get_scale_min_k4 reads them. qs: byte l of 32-byte group g holds
+// element 64g + l (low nibble) and 64g + 32 + l (high nibble).
+struct BlockQ4_K { uint16_t d, dmin; uint8_t scales[K_SCALE_SIZE]; uint8_t qs[QK_K / 2]; };
+// As Q4_K with a fifth bit: bit 2g of qh[l] belongs to element 64g + l, bit 2g+1 to 64g + 32 + l.
+struct BlockQ5_K { uint16_t d, dmin; uint8_t scales[K_SCALE_SIZE]; uint8_t qh[QK_K / 8]; uint8_t qs[QK_K / 2]; };
+// 16 sub-blocks of 16: x = d * scales_j * (q - 32), q 6-bit: low 4 bits in ql, high 2 in qh.
+struct BlockQ6_K { uint8_t ql[QK_K / 2]; uint8_t qh[QK_K / 4]; int8_t scales[QK_K / 16]; uint16_t d; };
+#pragma pack(pop)
+static_assert(sizeof(BlockQ4_K) == 144, "ggml layout");
+static_assert(sizeof(BlockQ5_K) == 176, "ggml layout");
+static_assert(sizeof(BlockQ6_K) == 210, "ggml layout");
+
 // Convert n floats to type t (F32, F16, BF16 or a block type; n a multiple of the block size).
 void quantize_row(DType t, const float* x, void* dst, int64_t n);
 // Convert n elements of type t back to floats.

@@ -140,7 +140,7 @@ int bench_model(const std::vector<std::string>& args) {
     for (const OpStats& s : backend->stats())
         std::printf("| %s | %d | %.3f | %.1f |\n", op_name(s.op), s.count, s.seconds,
                     s.seconds > 0 ? s.flops * 1e-9 / s.seconds : 0.0);
-    std::printf("\nwall %.1f s (load %.2f s), %.0f GFLOP, %.1f GFLOP/s; planner peak %.2f GB (%.2f GB without reuse); "
+    std::printf("\nwall %.3f s (load %.2f s), %.0f GFLOP, %.1f GFLOP/s; planner peak %.2f GB (%.2f GB without reuse); "
                 "peak RSS %.2f GB\n",
                 wall, load_s, total_flops * 1e-9, total_flops * 1e-9 / wall, backend->peak_bytes() / 1e9,
                 backend->naive_bytes() / 1e9, peak_rss_gb());

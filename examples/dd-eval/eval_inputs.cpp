@@ -30,15 +30,29 @@ std::string find_with(const std::string& dir, const std::string& key, std::initi
     return "";
 }
 
+// "frame<N>" → "N"; anything else unchanged.
+bool frame_number(const std::string& s, std::string* out) {
+    if (s.size() <= 5 || s.compare(0, 5, "frame") != 0 ||
+        !std::all_of(s.begin() + 5, s.end(), [](char c) { return c >= '0' && c <= '9'; }))
+        return false;
+    *out = s.substr(5);
+    return true;
+}
+
+// Camera / frame / clip from the key: CAMERA/FRAME (upstream: camera = parent folder), or dd-run's
+// fallback layout frame<N>/CAMERA; the clip is whatever lies above those two levels.
 void describe(ViewEntry& v) {
     const fs::path k(v.key);
+    const std::string stem = k.filename().generic_string();
     const fs::path parent = k.parent_path();
-    v.camera = parent.empty() ? "unknown" : parent.filename().generic_string();
-    std::string stem = k.filename().generic_string();
-    if (stem.size() > 5 && stem.compare(0, 5, "frame") == 0 &&
-        std::all_of(stem.begin() + 5, stem.end(), [](char c) { return c >= '0' && c <= '9'; }))
-        stem = stem.substr(5);
-    v.frame = stem;
+    const std::string folder = parent.filename().generic_string();
+    std::string n;
+    if (frame_number(folder, &n)) {
+        v.frame = n, v.camera = stem;
+    } else {
+        v.camera = parent.empty() ? "unknown" : folder;
+        v.frame = frame_number(stem, &n) ? n : stem;
+    }
     const fs::path above = parent.parent_path();
     v.clip = above.empty() ? "." : above.generic_string();
 }

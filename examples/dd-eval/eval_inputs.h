@@ -10,9 +10,9 @@ namespace ddeval {
 
 struct ViewEntry {
     std::string key;        // relative name without extension, '/'-separated ("CAM_FRONT/frame0")
-    std::string camera;     // parent folder of the key ("unknown" when there is none)
-    std::string frame;      // file stem, "frame<N>" shortened to N
-    std::string clip;       // folder above the camera folder ("." when there is none)
+    std::string camera;     // CAMERA/FRAME: the parent folder ("unknown" when none); frame<N>/CAMERA: the stem
+    std::string frame;      // the other of the two, "frame<N>" shortened to N
+    std::string clip;       // the folders above those two levels ("." when there are none)
     std::string pred_path, gt_path, sky_path, image_path;  // sky / image empty when not asked for
 };
 

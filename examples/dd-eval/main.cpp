@@ -48,7 +48,8 @@ void usage(FILE* f) {
         "  --images DIR  RGB images (PNG/JPEG) at the depth maps' size, for the gradient metrics\n"
         "  --json OUT, --csv OUT   also write the results there\n"
         "  --per-view    print every view in the table (always in JSON / CSV)\n"
-        "Camera = a view's parent folder, frame = its file name (frame<N> -> N), clip = the folder above.\n",
+        "Views named CAMERA/FRAME or frame<N>/CAMERA (dd-run's layouts) group by camera and frame (frame<N>\n"
+        "-> N); the folders above those two levels name the clip.\n",
         f);
 }
 

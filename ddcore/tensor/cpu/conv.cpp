@@ -33,8 +33,8 @@ void check_conv(const Conv2dShape& s, const float* in, const void* w, DType wtyp
         fail("conv2d: kernel %lldx%lld is larger than the padded input %lldx%lld",
              (long long)s.kh, (long long)s.kw, (long long)(s.h + 2 * s.pad_h),
              (long long)(s.w + 2 * s.pad_w));
-    gemm::check_weight_type("conv2d", wtype, s.cin * s.kh * s.kw);
     if (s.batch > 0 && (!in || !w || !out)) fail("conv2d: in, w and out must be non-null");
+    gemm::check_weight_type("conv2d", wtype, s.cin * s.kh * s.kw, s.batch > 0 ? w : nullptr);
 }
 
 } // namespace
@@ -46,8 +46,9 @@ WeightOperand::WeightOperand(const gemm::Kernel& kern, int nth, const void* w, D
     src.rows = {w, dtype_row_bytes(type, k), type};
     const size_t n = gemm::prepacked_size(kern, rows, k);
     if (n <= kPrepackLimit) {
-        gemm::prepack_a(kern, nth, src.rows, rows, k, packed.get(n));
-        src.packed = packed.data();
+        float* packed = gemm::thread_buffer(gemm::Slot::Prepack, n);
+        gemm::prepack_a(kern, nth, src.rows, rows, k, packed);
+        src.packed = packed;
     }
 }
 
@@ -57,7 +58,7 @@ void conv2d(const Conv2dShape& s, const float* in, const void* w, DType wtype, c
             float* out) {
     check_conv(s, in, w, wtype, out);
     if (s.batch == 0) return;
-    const gemm::Kernel kern = gemm::active_kernel(s.cin * s.kh * s.kw);
+    const gemm::Kernel kern = gemm::active_kernel(s.cin * s.kh * s.kw, wtype);
     const int nth = std::max(1, threads());
     const conv::WeightOperand wt(kern, nth, w, wtype, s.cout, s.cin * s.kh * s.kw);
     if (s.stride_h == 1 && s.stride_w == 1)
@@ -76,9 +77,9 @@ void conv_transpose2d_kxk(int64_t batch, int64_t cin, int64_t h, int64_t w, int6
              "%lld, cin %lld, %lldx%lld, cout %lld, k %lld)",
              (long long)batch, (long long)cin, (long long)h, (long long)w, (long long)cout,
              (long long)k);
-    gemm::check_weight_type("conv_transpose2d", wtype, cin);
+    if (batch > 0 && (!in || !wt || !out)) fail("conv_transpose2d: in, wt and out must be non-null");
+    gemm::check_weight_type("conv_transpose2d", wtype, cin, batch > 0 ? wt : nullptr);
     if (batch == 0) return;
-    if (!in || !wt || !out) fail("conv_transpose2d: in, wt and out must be non-null");
 
     // GEMM rows are pixels (x transposed to [pixel, cin]); columns are (co, a, b).
     const int64_t pixels = h * w, cols = cout * k * k;
@@ -90,7 +91,8 @@ void conv_transpose2d_kxk(int64_t batch, int64_t cin, int64_t h, int64_t w, int6
     // Images per GEMM: enough rows to keep the kernel busy, and a temporary small enough to
     // be still cached when the scatter reads it back.
     const int64_t chunk = std::clamp<int64_t>((int64_t(4) << 20) / std::max<int64_t>(1, pixels * cols), 1, batch);
-    std::vector<float> x(size_t(chunk * pixels * cin)), y(size_t(chunk * pixels * cols));
+    float* const x = gemm::thread_buffer(gemm::Slot::StagingIn, size_t(chunk * pixels * cin));
+    float* const y = gemm::thread_buffer(gemm::Slot::StagingOut, size_t(chunk * pixels * cols));
     const int nth = std::max(1, threads());
     const int64_t oh = h * k, ow = w * k;
     for (int64_t n0 = 0; n0 < batch; n0 += chunk) {
@@ -103,8 +105,7 @@ void conv_transpose2d_kxk(int64_t batch, int64_t cin, int64_t h, int64_t w, int6
                     for (int64_t p = p0; p < std::min(pixels, p0 + 64); ++p)
                         x[size_t((i * pixels + p) * cin + ci)] = src[(i * cin + ci) * pixels + p];
 
-        matmul(imgs * pixels, cols, cin, x.data(), cin, wt, wtype, bias ? col_bias.data() : nullptr,
-               y.data(), cols);
+        matmul(imgs * pixels, cols, cin, x, cin, wt, wtype, bias ? col_bias.data() : nullptr, y, cols);
 
         float* dst = out + n0 * cout * oh * ow;
 #pragma omp parallel for collapse(2) schedule(static) num_threads(nth) if (nth > 1)
@@ -113,7 +114,7 @@ void conv_transpose2d_kxk(int64_t batch, int64_t cin, int64_t h, int64_t w, int6
                 for (int64_t yy = 0; yy < h; ++yy)
                     for (int64_t a = 0; a < k; ++a) {
                         float* row = dst + ((i * cout + co) * oh + yy * k + a) * ow;
-                        const float* from = y.data() + ((i * pixels + yy * w) * cols + (co * k + a) * k);
+                        const float* from = y + ((i * pixels + yy * w) * cols + (co * k + a) * k);
                         for (int64_t xx = 0; xx < w; ++xx) {
                             // The reads stride by a whole row of y: no hardware prefetcher
                             // follows that, so ask for a few pixels ahead.

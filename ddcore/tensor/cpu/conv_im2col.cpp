@@ -71,14 +71,12 @@ void conv_im2col(const Conv2dShape& s, const float* in, const WeightOperand& wt,
     const int64_t K = s.cin * s.kh * s.kw, pixels = s.out_h() * s.out_w();
     const int64_t total = s.batch * pixels;
     const int64_t nc = std::min(gemm::round_up(total, kern.nr), kern.nc);
-    gemm::AlignedBuffer panel;
-    panel.get(size_t(kern.kc) * size_t(nc));
-    gemm::Workspace ws;
-    ws.reserve(kern, nth);
+    float* const panel = gemm::thread_buffer(gemm::Slot::PanelB, size_t(kern.kc) * size_t(nc));
+    const gemm::Workspace ws = gemm::workspace(kern, nth);
     BatchColumns cols(pixels, s.cout);
     for (int64_t first = 0; first < total; first += nc) {
         const int64_t n = std::min(nc, total - first);
-        Im2colPanel b(s, in, first, n, kern.nr, kern.kc, panel.data());
+        Im2colPanel b(s, in, first, n, kern.nr, kern.kc, panel);
         cols.set_first(first);
         const gemm::PanelOutput o{out, pixels, &cols, bias, nullptr};
         gemm::gemm_panel(kern, nth, wt.src, s.cout, K, b, n, o, ws);

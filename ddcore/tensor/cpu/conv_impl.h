@@ -11,7 +11,6 @@ namespace dd::cpu::conv {
 // The weights (cout rows of cin*kh*kw) as the A operand, packed once per call when small.
 struct WeightOperand {
     gemm::ASource src;
-    gemm::AlignedBuffer packed;
     WeightOperand(const gemm::Kernel& kern, int nth, const void* w, DType type, int64_t rows,
                   int64_t k);
 };

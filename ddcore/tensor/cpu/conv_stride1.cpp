@@ -187,11 +187,9 @@ void conv_stride1(const Conv2dShape& s, const float* in, const WeightOperand& wt
     for (const Window& w : windows)
         if (w.copy) copy_floats = std::max(copy_floats, g.copy_floats(w, kern.nr));
 
-    gemm::AlignedBuffer copy;
-    copy.get(std::max<size_t>(copy_floats, 1));
-    gemm::Workspace ws;
-    ws.reserve(kern, nth);
-    WindowPanel b(g, in, copy.data());
+    float* const copy = gemm::thread_buffer(gemm::Slot::Copy, std::max<size_t>(copy_floats, 1));
+    const gemm::Workspace ws = gemm::workspace(kern, nth);
+    WindowPanel b(g, in, copy);
     WindowColumns cols(g.ow);
     const int64_t K = s.cin * s.kh * s.kw, out_image = s.cout * g.oh * g.ow;
     for (const Window& w : windows) {

@@ -7,7 +7,9 @@
 #include <algorithm>
 #include <cstdlib>
 #include <cstring>
+#include <memory>
 #include <new>
+#include <vector>
 
 #include "../error.h"
 #include "../quant.h"
@@ -17,25 +19,37 @@ namespace dd::cpu::gemm {
 
 // ---- storage -------------------------------------------------------------------------------
 
-void AlignedBuffer::Free::operator()(float* p) const { std::free(p); }
+namespace {
 
-float* AlignedBuffer::get(size_t n) {
-    if (n > size_) {
-        const size_t bytes = (n * sizeof(float) + 63) / 64 * 64;
+struct FreeFloats {
+    void operator()(float* p) const { std::free(p); }
+};
+
+struct ThreadBuffers {
+    std::unique_ptr<float, FreeFloats> data[int(Slot::Count)];
+    size_t size[int(Slot::Count)] = {};
+};
+
+} // namespace
+
+float* thread_buffer(Slot slot, size_t floats) {
+    thread_local ThreadBuffers buffers;
+    const int i = int(slot);
+    if (floats > buffers.size[i] || !buffers.data[i]) {
+        const size_t bytes = (std::max<size_t>(floats, 16) * sizeof(float) + 63) / 64 * 64;
         auto* p = static_cast<float*>(std::aligned_alloc(64, bytes));
         if (!p) throw std::bad_alloc();
-        // Zeroed once so padding that kernels read but never keep is not garbage (NaN or
-        // denormals would only cost time, but zeros are predictable).
-        std::memset(p, 0, bytes);
-        data_.reset(p);
-        size_ = n;
+        buffers.data[i].reset(p);
+        buffers.size[i] = bytes / sizeof(float);
     }
-    return data_.get();
+    return buffers.data[i].get();
 }
 
-void Workspace::reserve(const Kernel& k, int threads) {
-    packed_a.get(size_t(threads) * size_t(k.mc + k.mr) * size_t(k.kc));
-    scratch.get(size_t(threads) * size_t(std::max(k.mr, k.nr)) * size_t(k.kc));
+Workspace workspace(const Kernel& k, int threads) {
+    Workspace ws;
+    ws.packed_a = thread_buffer(Slot::PackedA, size_t(threads) * size_t(k.mc + k.mr) * size_t(k.kc));
+    ws.scratch = thread_buffer(Slot::Scratch, size_t(threads) * size_t(std::max(k.mr, k.nr)) * size_t(k.kc));
+    return ws;
 }
 
 // ---- packing -------------------------------------------------------------------------------
@@ -88,13 +102,12 @@ size_t prepacked_size(const Kernel&, int64_t M, int64_t K) { return size_t(M) * 
 void prepack_a(const Kernel& kern, int nth, const RowSource& a, int64_t M, int64_t K, float* dst) {
     const int64_t mc = std::min(kern.mc, M);
     const int64_t m_blocks = (M + mc - 1) / mc, k_blocks = (K + kern.kc - 1) / kern.kc;
-    AlignedBuffer scratch;
-    scratch.get(size_t(nth) * size_t(kern.mr) * size_t(kern.kc));
+    float* const scratch = thread_buffer(Slot::PrepackScratch, size_t(nth) * size_t(kern.mr) * size_t(kern.kc));
 #pragma omp parallel for schedule(static) num_threads(nth) if (nth > 1)
     for (int64_t item = 0; item < k_blocks * m_blocks; ++item) {
         const int64_t k0 = (item / m_blocks) * kern.kc, i0 = (item % m_blocks) * mc;
         const int64_t kc = std::min(kern.kc, K - k0);
-        float* s = scratch.data() + size_t(omp_get_thread_num()) * size_t(kern.mr * kern.kc);
+        float* s = scratch + size_t(omp_get_thread_num()) * size_t(kern.mr * kern.kc);
         pack_block(a, i0, std::min(mc, M - i0), kern.mr, k0, kc, dst + k0 * M + i0 * kc, s);
     }
 }
@@ -154,7 +167,7 @@ void run_tile(const PanelContext& ctx, TileArgs& t, int64_t i, int64_t j0) {
 } // namespace
 
 void gemm_panel(const Kernel& kern, int nth, const ASource& a, int64_t M, int64_t K, PanelB& b,
-                int64_t n, const PanelOutput& out, Workspace& ws) {
+                int64_t n, const PanelOutput& out, const Workspace& ws) {
     if (M <= 0 || n <= 0 || K <= 0) return;
     const int mr = kern.mr, nr = kern.nr;
     const int64_t mc = std::min(kern.mc, M);
@@ -207,8 +220,8 @@ void gemm_panel(const Kernel& kern, int nth, const ASource& a, int64_t M, int64_
 #pragma omp parallel num_threads(nth) if (nth > 1)
     {
         const int tid = omp_get_thread_num(), team = omp_get_num_threads();
-        float* own_a = ws.packed_a.data() + size_t(tid) * size_t(kern.mc + mr) * size_t(kern.kc);
-        float* scratch = ws.scratch.data() + size_t(tid) * size_t(std::max(mr, nr)) * size_t(kern.kc);
+        float* own_a = ws.packed_a + size_t(tid) * size_t(kern.mc + mr) * size_t(kern.kc);
+        float* scratch = ws.scratch + size_t(tid) * size_t(std::max(mr, nr)) * size_t(kern.kc);
         int64_t packed_block = -1;
         if (per_block) {
             for (int64_t k0 = 0; k0 < K; k0 += kern.kc) {
@@ -232,14 +245,21 @@ void gemm_panel(const Kernel& kern, int nth, const ASource& a, int64_t M, int64_
     }
 }
 
-void check_weight_type(const char* op, DType type, int64_t row_len) {
+void check_weight_type(const char* op, DType type, int64_t row_len, const void* rows) {
     if (!dtype_is_known(uint32_t(type)))
         fail("%s: unknown weight type id %u", op, unsigned(type));
-    if (type == DType::I32) fail("%s: weights of type i32 cannot be multiplied; expected f32, f16, bf16 or a block type", op);
+    if (type == DType::I32)
+        fail("%s: weights of type i32 cannot be multiplied; expected f32, f16, bf16 or a block type", op);
     const DTypeTraits& tr = dtype_traits(type);
     if (row_len % tr.block_size != 0)
         fail("%s: weight rows of %lld elements are not a multiple of the %s block size %lld",
              op, (long long)row_len, tr.name, (long long)tr.block_size);
+    // Convert one block here, where an error can still be thrown: inside the parallel region
+    // a type the converter does not handle would end the program instead.
+    if (type != DType::F32 && rows && row_len > 0) {
+        std::vector<float> block(size_t(tr.block_size));
+        dequantize_row(type, rows, block.data(), tr.block_size);
+    }
 }
 
 // ---- kernel choice -------------------------------------------------------------------------
@@ -255,7 +275,7 @@ void override_blocking(int64_t mc, int64_t kc, int64_t nc, int64_t sweep) {
     g_sweep = sweep;
 }
 
-Kernel active_kernel(int64_t K) {
+Kernel active_kernel(int64_t K, DType weights) {
     Kernel k;
     switch (active_isa()) {
 #if defined(DD_ARCH_X86)
@@ -268,11 +288,12 @@ Kernel active_kernel(int64_t K) {
     default: k = kernel_scalar(); break;
     }
     if (g_mc > 0) k.mc = round_up(g_mc, k.mr);
-    if (g_kc > 0) k.kc = round_up(g_kc, 32);
+    const int64_t align = std::max<int64_t>(32, dtype_traits(weights).block_size);
+    k.kc = round_up(g_kc > 0 ? g_kc : k.kc, align);
     if (g_nc > 0) k.nc = round_up(g_nc, k.nr);
     if (g_sweep > 0) k.sweep = round_up(g_sweep, k.nr);
     const int64_t blocks = std::max<int64_t>(1, (K + k.kc - 1) / k.kc);
-    k.kc = std::min(k.kc, round_up((K + blocks - 1) / blocks, 32));
+    k.kc = std::min(k.kc, round_up((K + blocks - 1) / blocks, align));
     return k;
 }
 

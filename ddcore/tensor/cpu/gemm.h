@@ -11,24 +11,20 @@
 #include <algorithm>
 #include <cstddef>
 #include <cstdint>
-#include <memory>
 
 #include "../dtype.h"
 #include "matmul_kernel.h"
 
 namespace dd::cpu::gemm {
 
-// 64-byte aligned float storage that grows but never shrinks (reused across panels).
-class AlignedBuffer {
-public:
-    float* get(size_t n);  // may throw std::bad_alloc: call outside parallel regions
-    float* data() const { return data_.get(); }
-
-private:
-    struct Free { void operator()(float* p) const; };
-    std::unique_ptr<float, Free> data_;
-    size_t size_ = 0;
-};
+// Scratch memory kept per calling thread from one call to the next, so that large products
+// do not take fresh pages from the OS every time (page faults and the kernel's zeroing cost a
+// few percent of a 100 ms convolution). One buffer per slot, 64-byte aligned, contents
+// undefined. Request each slot once per call, outside parallel regions (may throw
+// std::bad_alloc); a later request for the same slot may move it.
+enum class Slot { PackedA, Scratch, PanelB, PanelScratch, Rows, Prepack, PrepackScratch, Copy,
+                  StagingIn, StagingOut, Count };
+float* thread_buffer(Slot slot, size_t floats);
 
 // M rows of K elements of `type`; row i starts at data + i * row_bytes.
 struct RowSource {
@@ -119,12 +115,12 @@ struct PanelOutput {
     const float* col_bias = nullptr;  // n values (panel columns) or null
 };
 
-// Per-call scratch for gemm_panel, allocated once and reused for every panel of a call.
+// Per-call scratch for gemm_panel (slots PackedA and Scratch), reused for every panel of a call.
 struct Workspace {
-    AlignedBuffer packed_a;  // threads * mc * kc
-    AlignedBuffer scratch;   // threads * mr * kc (dequantised rows)
-    void reserve(const Kernel& k, int threads);
+    float* packed_a;  // threads * (mc + mr) * kc
+    float* scratch;   // threads * max(mr, nr) * kc (dequantised rows)
 };
+Workspace workspace(const Kernel& k, int threads);
 
 // The A operand: rows packed block by block as needed, or all of A packed up front by
 // prepack_a (worth it when A is small and used by many panels, e.g. convolution weights).
@@ -140,17 +136,19 @@ void prepack_a(const Kernel& kern, int nth, const RowSource& a, int64_t M, int64
 
 // C (+)= A * B for one panel; ws must be reserved for kern and nth threads.
 void gemm_panel(const Kernel& kern, int nth, const ASource& a, int64_t M, int64_t K,
-                PanelB& b, int64_t n, const PanelOutput& out, Workspace& ws);
+                PanelB& b, int64_t n, const PanelOutput& out, const Workspace& ws);
 
-// Micro-kernel and blocking of the active ISA for products of depth K: kc is evened out so the
-// k blocks are of similar size (1152 = 3 x 384 rather than 512 + 512 + 128).
-Kernel active_kernel(int64_t K);
+// Micro-kernel and blocking of the active ISA for products of depth K with weights of type
+// `weights`: kc is a whole number of the type's blocks (and of 32), evened out so the k blocks
+// are of similar size (1152 = 3 x 384 rather than 512 + 512 + 128).
+Kernel active_kernel(int64_t K, DType weights);
 // Tuning hook for tests and timing: overrides the blocking of every kernel (0 keeps the default).
 void override_blocking(int64_t mc, int64_t kc, int64_t nc, int64_t sweep = 0);
 
 // Throws a dd::Error naming `op` unless rows of row_len elements of `type` can feed the GEMM
-// (a float or block type, row_len a multiple of its block size).
-void check_weight_type(const char* op, DType type, int64_t row_len);
+// (a float or block type the converters handle, row_len a multiple of its block size).
+// `rows` (may be null) is the first weight row, used for a trial conversion.
+void check_weight_type(const char* op, DType type, int64_t row_len, const void* rows);
 
 inline int64_t round_up(int64_t x, int64_t m) { return (x + m - 1) / m * m; }
 

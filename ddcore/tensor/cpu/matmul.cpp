@@ -46,9 +46,9 @@ void check_args(int64_t M, int64_t N, int64_t K, const float* x, int64_t ldx, co
     if (M < 0 || N < 0 || K < 0)
         fail("matmul: sizes must be >= 0 (got M %lld, N %lld, K %lld)", (long long)M,
              (long long)N, (long long)K);
-    gemm::check_weight_type("matmul", wtype, K);
+    if (M > 0 && N > 0 && (!y || (K > 0 && (!x || !w)))) fail("matmul: x, w and y must be non-null");
+    gemm::check_weight_type("matmul", wtype, K, M > 0 && N > 0 ? w : nullptr);
     if (M == 0 || N == 0) return;
-    if (!y || (K > 0 && (!x || !w))) fail("matmul: x, w and y must be non-null");
     if (ldx < K) fail("matmul: ldx %lld is smaller than K %lld", (long long)ldx, (long long)K);
     if (ldy < N) fail("matmul: ldy %lld is smaller than N %lld", (long long)ldy, (long long)N);
     if (K > 0) {
@@ -66,15 +66,14 @@ void fill_bias(int64_t M, int64_t N, const float* bias, float* y, int64_t ldy) {
 void few_rows(const gemm::Kernel& kern, int64_t M, int64_t N, int64_t K, const float* x,
               int64_t ldx, const gemm::RowSource& w, const float* bias, float* y, int64_t ldy) {
     const int nth = int(std::max<int64_t>(1, std::min<int64_t>(threads(), N)));
-    gemm::AlignedBuffer rows;
-    if (w.type != DType::F32) rows.get(size_t(nth) * size_t(K));
+    float* const rows = w.type != DType::F32 ? gemm::thread_buffer(gemm::Slot::Rows, size_t(nth) * size_t(K)) : nullptr;
     const auto* wbase = static_cast<const unsigned char*>(w.data);
 #pragma omp parallel for schedule(static) num_threads(nth) if (nth > 1)
     for (int64_t n = 0; n < N; ++n) {
         const unsigned char* src = wbase + size_t(n) * w.row_bytes;
         const float* wr = reinterpret_cast<const float*>(src);
         if (w.type != DType::F32) {
-            float* buf = rows.data() + size_t(omp_get_thread_num()) * size_t(K);
+            float* buf = rows + size_t(omp_get_thread_num()) * size_t(K);
             dequantize_row(w.type, src, buf, K);
             wr = buf;
         }
@@ -91,23 +90,23 @@ void matmul(int64_t M, int64_t N, int64_t K, const float* x, int64_t ldx, const 
     if (M == 0 || N == 0) return;
     if (K == 0) return fill_bias(M, N, bias, y, ldy);
 
-    const gemm::Kernel kern = gemm::active_kernel(K);
+    const gemm::Kernel kern = gemm::active_kernel(K, wtype);
     const gemm::RowSource wsrc{w, dtype_row_bytes(wtype, K), wtype};
     if (M < kFewRows) return few_rows(kern, M, N, K, x, ldx, wsrc, bias, y, ldy);
 
     const int nth = std::max(1, threads());
     const int64_t nc = std::min(gemm::round_up(N, kern.nr), kern.nc);
-    gemm::Workspace ws;
-    ws.reserve(kern, nth);
-    gemm::AlignedBuffer panel, scratch;
-    panel.get(size_t(kern.kc) * size_t(nc));
-    if (wtype != DType::F32) scratch.get(size_t(nth) * size_t(kern.nr) * size_t(kern.kc));
+    const gemm::Workspace ws = gemm::workspace(kern, nth);
+    float* const panel = gemm::thread_buffer(gemm::Slot::PanelB, size_t(kern.kc) * size_t(nc));
+    float* const scratch = wtype != DType::F32
+        ? gemm::thread_buffer(gemm::Slot::PanelScratch, size_t(nth) * size_t(kern.nr) * size_t(kern.kc))
+        : nullptr;
 
     const gemm::ASource xs{{x, size_t(ldx) * sizeof(float), DType::F32}, nullptr};
     const SameColumns cols;
     for (int64_t j0 = 0; j0 < N; j0 += nc) {
         const int64_t n = std::min(nc, N - j0);
-        WeightPanel b(wsrc, j0, n, kern.nr, kern.kc, panel.data(), scratch.data());
+        WeightPanel b(wsrc, j0, n, kern.nr, kern.kc, panel, scratch);
         const gemm::PanelOutput out{y + j0, ldy, &cols, nullptr, bias ? bias + j0 : nullptr};
         gemm::gemm_panel(kern, nth, xs, M, K, b, n, out, ws);
     }

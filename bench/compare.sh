@@ -1,0 +1,106 @@
+#!/usr/bin/env bash
+# One command for the CPU comparison: runs `dd-bench model` and bench/pytorch_bench.py (the
+# upstream PyTorch network, fp32) on the same random weights, clip shape and thread count, and
+# prints both times per forward and their ratio. See bench/README.md.
+#
+# usage: bench/compare.sh --upstream DRIVINGDEPTH_CHECKOUT [--da3 DA3_CHECKOUT] [--model F.gguf]
+#                         [--frames T] [--views V] [--threads N] [--warmup W] [--runs R]
+#                         [--build DIR] [--python PY] [--logs DIR]
+set -euo pipefail
+
+here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
+repo=$(cd "$here/.." && pwd)
+upstream="" da3="" model="${DD_BENCH_MODEL:-}" frames=1 views=6 threads=$(nproc) warmup=1 runs=1
+build="$repo/build" python=${PYTHON:-python3} logs=""
+
+die() { echo "compare.sh: $*" >&2; exit 2; }
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --upstream) upstream=$2; shift 2 ;;
+    --da3) da3=$2; shift 2 ;;
+    --model) model=$2; shift 2 ;;
+    --frames) frames=$2; shift 2 ;;
+    --views) views=$2; shift 2 ;;
+    --threads) threads=$2; shift 2 ;;
+    --warmup) warmup=$2; shift 2 ;;
+    --runs) runs=$2; shift 2 ;;
+    --build) build=$2; shift 2 ;;
+    --python) python=$2; shift 2 ;;
+    --logs) logs=$2; shift 2 ;;
+    -h|--help) sed -n '2,9p' "$0"; exit 0 ;;
+    *) die "unknown option '$1' (see --help)" ;;
+  esac
+done
+[ -n "$upstream" ] || die "--upstream PATH is required: a checkout of the upstream DrivingDepth code (bench/README.md)"
+for v in frames views threads runs; do
+  [[ ${!v} =~ ^[1-9][0-9]*$ ]] || die "--$v must be a positive integer, not '${!v}'"
+done
+[[ $warmup =~ ^[0-9]+$ ]] || die "--warmup must be a non-negative integer, not '$warmup'"
+ddbench="$build/bin/dd-bench" ddconvert="$build/bin/dd-convert"
+[ -x "$ddbench" ] || die "$ddbench not found: build it first (cmake --build $build --target dd-bench dd-convert)"
+logs=${logs:-$(mktemp -d "${TMPDIR:-/tmp}/dd-compare.XXXXXX")}
+mkdir -p "$logs"
+
+# The shared weights: a full-size DrivingDepth model with random values, in F32 (PyTorch runs fp32).
+if [ -z "$model" ]; then
+  model="${TMPDIR:-/tmp}/dd-bench-drivingdepth-giant-random-f32.gguf"
+  if [ ! -f "$model" ]; then
+    [ -x "$ddconvert" ] || die "$ddconvert not found: build it first"
+    echo "== writing random weights: $model (7.2 GB)" >&2
+    "$ddconvert" --random --preset drivingdepth-giant-large --type f32 --out "$model" >&2
+  fi
+fi
+[ -f "$model" ] || die "$model: no such file"
+
+export OMP_NUM_THREADS=$threads
+total=$((warmup + runs))
+
+echo "== drivingdepth.cpp: dd-bench model, $frames x $views, $threads threads, $warmup warm-up + $runs timed" >&2
+"$ddbench" model "$model" --frames "$frames" --views "$views" --threads "$threads" --runs "$total" \
+  >"$logs/dd-bench.txt" 2>"$logs/dd-bench.err" || { cat "$logs/dd-bench.err" >&2; die "dd-bench failed"; }
+cat "$logs/dd-bench.txt" >&2
+
+echo "== PyTorch: bench/pytorch_bench.py, same weights, clip and threads" >&2
+da3_arg=()
+[ -n "$da3" ] && da3_arg=(--da3 "$da3")
+"$python" "$here/pytorch_bench.py" --upstream "$upstream" "${da3_arg[@]}" --model "$model" \
+  --frames "$frames" --views "$views" --threads "$threads" --warmup "$warmup" --runs "$runs" \
+  --json "$logs/pytorch.json" >"$logs/pytorch.out" 2>"$logs/pytorch.err" \
+  || { cat "$logs/pytorch.err" >&2; die "pytorch_bench.py failed"; }
+grep -v '^\[INFO' "$logs/pytorch.err" >&2 || true
+
+"$python" - "$logs" "$warmup" "$model" <<'EOF'
+import json, re, statistics, sys, os
+logs, warmup, model = sys.argv[1], int(sys.argv[2]), sys.argv[3]
+err = open(os.path.join(logs, "dd-bench.err")).read()
+txt = open(os.path.join(logs, "dd-bench.txt")).read()
+ours_runs = [float(x) for x in re.findall(r"run \d+: ([0-9.]+) s", err)][warmup:]
+if not ours_runs:
+    sys.exit("compare.sh: no timed run in dd-bench's output")
+ours = statistics.median(ours_runs)
+head = txt.splitlines()[0]
+isa = re.search(r"isa (\S+)", head)
+rss = re.search(r"peak RSS ([0-9.]+) GB", txt)
+pt = json.load(open(os.path.join(logs, "pytorch.json")))
+theirs = pt["forward_s"]
+cpu = pt["cpu"]
+print(f"machine: {cpu}, {os.cpu_count()} logical CPUs visible; {pt['threads']} threads on both sides")
+print(f"clip: {pt['frames']} frame(s) x {pt['views']} views at {pt['width']}x{pt['height']}, "
+      f"weights {model} (random, {pt['parameters']:,} parameters), fp32 activations")
+print(f"drivingdepth.cpp  dd-bench model ({isa.group(1) if isa else '?'}): {ours:.3f} s per forward"
+      f"  (timed runs {', '.join('%.3f' % x for x in ours_runs)}; peak RSS {rss.group(1) if rss else '?'} GB)")
+pt_runs = ", ".join("%.3f" % r["wall_s"] for r in pt["runs"])
+print(f"PyTorch {pt['torch']} fp32 upstream network:  {theirs:.3f} s per forward"
+      f"  (timed runs {pt_runs}; peak RSS {pt['peak_rss_gb']:.2f} GB)")
+ratio = theirs / ours
+print(f"ratio PyTorch / drivingdepth.cpp = {ratio:.2f}  "
+      f"({'drivingdepth.cpp faster' if ratio > 1 else 'PyTorch faster'})")
+summary = {"machine": cpu, "threads": pt["threads"], "frames": pt["frames"], "views": pt["views"],
+           "width": pt["width"], "height": pt["height"], "drivingdepth_cpp_s": ours,
+           "drivingdepth_cpp_runs_s": ours_runs, "pytorch_s": theirs,
+           "pytorch_runs_s": [r["wall_s"] for r in pt["runs"]], "torch": pt["torch"],
+           "ratio_pytorch_over_ours": ratio, "logs": logs}
+with open(os.path.join(logs, "summary.json"), "w") as f:
+    json.dump(summary, f, indent=1)
+print("summary: " + json.dumps(summary))
+EOF

@@ -1,0 +1,372 @@
+// Every graph op on the CUDA backend against the CPU backend, ggml test-backend-ops style:
+// random shapes, strided views, broadcasting, every weight DType for the GEMM ops, the grouped
+// attention table, and the 16-bit precisions. Without a CUDA device (or a build without
+// DD_CUDA) the cases print "skipped" and pass, so the file is compiled and run everywhere.
+#include <doctest/doctest.h>
+
+#include <cmath>
+#include <cstring>
+#include <deque>
+#include <map>
+#include <memory>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "kernel_test_util.h"
+#include "tensor/backend.h"
+#include "tensor/error.h"
+#include "tensor/ops.h"
+#include "tensor/quant.h"
+#include "test_util.h"
+
+using namespace dd;
+
+namespace {
+
+// One backend per name for the whole run (weights stay cached between cases, as in real use);
+// nullptr when this build or machine has no CUDA, with the reason in why().
+Backend* device(const std::string& name = "cuda") {
+    static std::map<std::string, std::unique_ptr<Backend>> made;
+    static std::string reason;
+    if (!reason.empty()) return nullptr;
+    auto it = made.find(name);
+    if (it != made.end()) return it->second.get();
+    try {
+        return (made[name] = make_backend(name)).get();
+    } catch (const dd::Error& e) {
+        reason = e.what();
+        return nullptr;
+    }
+}
+const std::string& why_no_device() {
+    static std::string r;
+    if (r.empty()) {
+        try {
+            make_backend("cuda");
+        } catch (const dd::Error& e) {
+            r = e.what();
+        }
+    }
+    return r;
+}
+
+// A graph plus the bytes its external (weight) leaves point into.
+struct Case {
+    Graph g;
+    std::deque<std::vector<unsigned char>> bytes;
+    uint32_t seed = 1;
+
+    Tensor* input(int64_t n0, int64_t n1 = 1, int64_t n2 = 1, int64_t n3 = 1, float lo = -1, float hi = 1) {
+        Tensor* t = g.input(DType::F32, n0, n1, n2, n3, "in" + std::to_string(seed));
+        auto v = ddtest::random_floats(size_t(t->nelements()), seed++, lo, hi);
+        std::memcpy(t->data, v.data(), v.size() * sizeof(float));
+        return t;
+    }
+    // A weight leaf of `type`, ne = {n0, n1, n2, n3}, as the model loader makes them.
+    Tensor* weight(DType type, int64_t n0, int64_t n1, int64_t n2 = 1, int64_t n3 = 1) {
+        std::mt19937 rng(seed++);
+        const int64_t rows = n1 * n2 * n3;
+        kt::Weights w = kt::make_weights(rng, type, rows, n0);
+        bytes.push_back(std::move(w.bytes));
+        const int64_t ne[4] = {n0, n1, n2, n3};
+        return g.external(type, ne, bytes.back().data(), "w" + std::to_string(seed));
+    }
+    Tensor* bias(int64_t n) { return input(n); }
+};
+
+// max |dev − cpu| / max |cpu| over the tensor.
+double rel_diff(const std::vector<float>& got, const std::vector<float>& ref) {
+    double num = 0, den = 1e-30;
+    for (size_t i = 0; i < ref.size(); ++i) {
+        const double d = std::fabs(double(got[i]) - double(ref[i]));
+        num = std::isnan(d) ? INFINITY : std::fmax(num, d);
+        den = std::fmax(den, std::fabs(double(ref[i])));
+    }
+    return num / den;
+}
+
+std::vector<float> read_all(Backend& be, const Tensor* t) {
+    std::vector<float> v(size_t(t->nelements()));
+    be.read(t, v.data());
+    return v;
+}
+
+// Runs the case's outputs on both backends; checks each output within tol.
+void check(Case& c, const std::vector<Tensor*>& outs, double tol, const std::string& what,
+           const std::string& backend = "cuda") {
+    Backend* dev = device(backend);
+    if (!dev) return;
+    for (Tensor* t : outs) c.g.output(t);
+    auto cpu = make_backend("cpu", 2);
+    cpu->compute(c.g);
+    dev->compute(c.g);
+    for (size_t i = 0; i < outs.size(); ++i) {
+        const double e = rel_diff(read_all(*dev, outs[i]), read_all(*cpu, outs[i]));
+        CHECK_MESSAGE(e <= tol, what << " output " << i << " " << outs[i]->shape_str() << " on " << backend
+                                     << ": rel diff " << e << " > " << tol);
+    }
+}
+
+bool have_device() { return device() != nullptr; }
+
+const char* name_of(DType t) { return dtype_name(t); }
+
+} // namespace
+
+TEST_CASE("cuda backend: availability") {
+    if (!have_device()) {
+        MESSAGE("skipped: no CUDA device (" << why_no_device() << ")");
+        return;
+    }
+    MESSAGE("running on " << device()->name());
+    CHECK_THROWS_AS(make_backend("cuda:f64"), dd::Error);
+}
+
+TEST_CASE("cuda backend: cont, views and strided reads") {
+    if (!have_device()) return;
+    Case c;
+    Tensor* x = c.input(5, 4, 3, 2);
+    Tensor* a = cont(permute(x, 2, 0, 1, 3));
+    Tensor* b = cont(slice(x, 0, 1, 4));
+    Tensor* small = c.input(5, 1, 3, 1);
+    Tensor* e = cont(expand(small, 5, 4, 3, 2));
+    Tensor* r = relu(x);
+    Tensor* v = permute(r, 1, 0, 3, 2);  // a strided view of a computed node, read directly
+    check(c, {a, b, e, v}, 0, "cont");
+}
+
+TEST_CASE("cuda backend: concat along every dimension, strided operand") {
+    if (!have_device()) return;
+    for (int dim = 0; dim < 4; ++dim) {
+        Case c;
+        int64_t nb[4] = {3, 2, 4, 2};
+        nb[dim] = 5;
+        Tensor* a = c.input(3, 2, 4, 2);
+        Tensor* bfull = c.input(nb[0] + 1, nb[1], nb[2], nb[3]);
+        Tensor* b = slice(bfull, 0, 1, nb[0] + 1);
+        check(c, {concat(a, b, dim)}, 0, "concat dim " + std::to_string(dim));
+    }
+}
+
+TEST_CASE("cuda backend: unary, affine, swiglu on strided inputs") {
+    if (!have_device()) return;
+    Case c;
+    Tensor* x = permute(c.input(7, 6, 5, 2, -4, 4), 1, 2, 0, 3);
+    std::vector<Tensor*> outs;
+    for (UnaryOp op : {UnaryOp::Gelu, UnaryOp::Relu, UnaryOp::Silu, UnaryOp::Exp, UnaryOp::ExpP1, UnaryOp::Sigmoid})
+        outs.push_back(unary(x, op));
+    outs.push_back(affine(x, 1.7f, -0.3f));
+    outs.push_back(swiglu(c.input(32, 9, 2)));
+    outs.push_back(swiglu(slice(c.input(20, 9, 3), 1, 2, 7)));
+    outs.push_back(swiglu(permute(c.input(6, 16, 3), 1, 0, 2, 3)));
+    check(c, outs, 2e-6, "unary");
+}
+
+TEST_CASE("cuda backend: binary ops with broadcasting") {
+    if (!have_device()) return;
+    const int64_t ne[4] = {9, 5, 4, 3};
+    const int64_t shapes[][4] = {{9, 5, 4, 3}, {1, 5, 4, 3}, {9, 1, 1, 1}, {1, 1, 1, 1}, {9, 1, 4, 1}, {1, 5, 1, 3}};
+    for (BinaryOp op : {BinaryOp::Add, BinaryOp::Sub, BinaryOp::Mul, BinaryOp::Div}) {
+        Case c;
+        Tensor* a = c.input(ne[0], ne[1], ne[2], ne[3]);
+        Tensor* at = permute(c.input(ne[1], ne[0], ne[2], ne[3]), 1, 0, 2, 3);  // strided a
+        std::vector<Tensor*> outs;
+        for (const auto& s : shapes) {
+            Tensor* b = c.input(s[0], s[1], s[2], s[3], 0.5f, 2.0f);
+            outs.push_back(binary(a, b, op));
+            outs.push_back(binary(at, b, op));
+        }
+        check(c, outs, 0, "binary op " + std::to_string(int(op)));
+    }
+}
+
+TEST_CASE("cuda backend: layer_norm") {
+    if (!have_device()) return;
+    for (int64_t n : {13, 64, 1536}) {
+        Case c;
+        Tensor* x = c.input(n, 7, 3, 1, -2, 3);
+        Tensor* rows = slice(c.input(n, 9, 2), 1, 1, 8);  // packed rows at a stride
+        Tensor* w = c.input(n);
+        Tensor* b = c.input(n);
+        check(c, {layer_norm(x, w, b, 1e-6f), layer_norm(x, w, nullptr, 1e-5f), layer_norm(x, nullptr, nullptr, 1e-5f),
+                  layer_norm(rows, w, b, 1e-5f)},
+              2e-6, "layer_norm n " + std::to_string(n));
+    }
+}
+
+TEST_CASE("cuda backend: rope2d") {
+    if (!have_device()) return;
+    for (int64_t D : {12, 64, 96}) {
+        Case c;
+        const int64_t H = 3, L = 17, B = 2;
+        std::mt19937 rng(7);
+        std::vector<int32_t> pos(size_t(2 * L));
+        for (int64_t i = 0; i < L; ++i) {
+            pos[size_t(2 * i)] = int32_t(rng() % 21);
+            pos[size_t(2 * i + 1)] = int32_t(rng() % 37);
+        }
+        const int32_t* table = c.g.own_table(pos);
+        Tensor* fused = c.input(3 * D * H, L, B, 1, -2, 2);
+        const int64_t ne[4] = {D, H, L, B};
+        const size_t nb[4] = {4, size_t(D) * 4, size_t(3 * D * H) * 4, size_t(3 * D * H * L) * 4};
+        Tensor* k = view(fused, ne, nb, size_t(D * H) * 4);
+        check(c, {rope2d(k, table, 100.0f), rope2d(c.input(D, H, L, B), table, 10000.0f)}, 2e-6,
+              "rope2d D " + std::to_string(D));
+    }
+}
+
+TEST_CASE("cuda backend: linear, every weight type") {
+    if (!have_device()) return;
+    struct Shape { int64_t m, k, n; bool bias, strided; };
+    const Shape shapes[] = {{1, 64, 48, true, false}, {37, 96, 130, false, false}, {300, 256, 64, true, true}};
+    for (DType type : kt::all_weight_types())
+        for (const Shape& s : shapes) {
+            Case c;
+            Tensor* x = s.strided ? slice(c.input(s.k + 32, s.m), 0, 16, 16 + s.k) : c.input(s.k, s.m);
+            Tensor* w = c.weight(type, s.k, s.n);
+            Tensor* y = linear(x, w, s.bias ? c.bias(s.n) : nullptr);
+            Tensor* y3 = linear(c.input(s.k, 7, 3), w, nullptr);
+            check(c, {y, y3}, 1e-5,
+                  std::string("linear ") + name_of(type) + " " + std::to_string(s.m) + "x" + std::to_string(s.k) +
+                      "x" + std::to_string(s.n));
+        }
+}
+
+TEST_CASE("cuda backend: conv2d, every weight type a conv can have") {
+    if (!have_device()) return;
+    struct Geo { int64_t cin, cout, h, w, kh, kw, sh, sw, ph, pw, n; };
+    const Geo geos[] = {
+        {32, 16, 20, 24, 3, 3, 1, 1, 1, 1, 2},   // 3x3 same
+        {32, 8, 21, 17, 3, 3, 2, 2, 1, 1, 1},    // stride 2
+        {64, 32, 10, 18, 1, 1, 1, 1, 0, 0, 3},   // pointwise
+        {32, 8, 13, 11, 3, 3, 2, 1, 0, 1, 2},    // mixed strides and padding
+        {3, 24, 28, 42, 14, 14, 14, 14, 0, 0, 2} // patch embed
+    };
+    // A conv weight (kw, kh, Cin, Cout) is packed in rows of kw elements, so block types never
+    // fit one (the graph rejects them); the plain types all do.
+    for (DType type : {DType::F32, DType::F16, DType::BF16})
+        for (const Geo& g : geos) {
+            Case c;
+            Tensor* x = c.input(g.w, g.h, g.cin, g.n);
+            Tensor* w = c.weight(type, g.kw, g.kh, g.cin, g.cout);
+            Tensor* y = conv2d(x, w, c.bias(g.cout), int(g.sh), int(g.sw), int(g.ph), int(g.pw));
+            check(c, {y}, 1e-5,
+                  std::string("conv2d ") + name_of(type) + " " + std::to_string(g.kh) + "x" + std::to_string(g.kw) +
+                      " cin " + std::to_string(g.cin));
+        }
+}
+
+TEST_CASE("cuda backend: conv2d over scratch-sized images") {
+    if (!have_device()) return;
+    // im2col of one image exceeds the 256 MB scratch budget (pixel ranges), or fills it (one
+    // image per GEMM): both chunking paths.
+    const int64_t sizes[][3] = {{500, 480, 1}, {360, 360, 2}};
+    for (const auto& s : sizes) {
+        Case c;
+        Tensor* x = c.input(s[0], s[1], 32, s[2]);
+        Tensor* w = c.weight(DType::F32, 3, 3, 32, 8);
+        check(c, {conv2d(x, w, c.bias(8), 1, 1)}, 1e-5, "conv2d large " + std::to_string(s[0]));
+    }
+}
+
+TEST_CASE("cuda backend: conv_transpose2d k = stride, every weight type") {
+    if (!have_device()) return;
+    for (DType type : kt::all_weight_types())
+        for (int k : {2, 4}) {
+            Case c;
+            const int64_t cin = k == 2 ? 64 : 32, cout = k == 2 ? 32 : 16;
+            Tensor* x = c.input(18, 10, cin, 2);
+            Tensor* w = c.weight(type, cin, k, k, cout);
+            check(c, {conv_transpose2d(x, w, c.bias(cout), k), conv_transpose2d(x, w, nullptr, k)}, 1e-5,
+                  std::string("conv_transpose2d ") + name_of(type) + " k " + std::to_string(k));
+        }
+}
+
+TEST_CASE("cuda backend: attention, head sizes, strided q/k/v, grouped table") {
+    if (!have_device()) return;
+    struct Shape { int64_t D, H, lq, lk, B; };
+    const Shape shapes[] = {{12, 2, 37, 37, 2}, {32, 1, 1, 70, 3}, {64, 3, 130, 200, 2}, {96, 2, 24, 24, 1},
+                            {128, 2, 65, 33, 2}, {64, 1, 300, 5, 1}};
+    for (const Shape& s : shapes) {
+        Case c;
+        const float scale = 1.0f / std::sqrt(float(s.D));
+        // q separate; k and v slices of one fused (D·H·2, lk, B) tensor.
+        Tensor* q = c.input(s.D, s.H, s.lq, s.B, -2, 2);
+        Tensor* kv = c.input(2 * s.D * s.H, s.lk, s.B, 1, -2, 2);
+        const int64_t ne[4] = {s.D, s.H, s.lk, s.B};
+        const size_t nb[4] = {4, size_t(s.D) * 4, size_t(2 * s.D * s.H) * 4, size_t(2 * s.D * s.H * s.lk) * 4};
+        Tensor* k = view(kv, ne, nb, 0);
+        Tensor* v = view(kv, ne, nb, size_t(s.D * s.H) * 4);
+        std::vector<Tensor*> outs{attention(q, k, v, scale)};
+        // Grouped: 3 kv batches per query batch from a pool of B + 2.
+        Tensor* kp = c.input(s.D, s.H, s.lk, s.B + 2, -2, 2);
+        Tensor* vp = c.input(s.D, s.H, s.lk, s.B + 2, -2, 2);
+        std::vector<int32_t> groups;
+        for (int64_t b = 0; b < s.B; ++b)
+            for (int64_t g = 0; g < 3; ++g) groups.push_back(int32_t((b + 2 * g) % (s.B + 2)));
+        outs.push_back(attention(q, kp, vp, scale, c.g.own_table(groups), 3));
+        // Keys shared by every batch (stride 0).
+        Tensor* ks = expand(c.input(s.D, s.H, s.lk, 1), s.D, s.H, s.lk, s.B);
+        outs.push_back(attention(q, ks, ks, scale));
+        check(c, outs, 2e-6, "attention D " + std::to_string(s.D) + " lq " + std::to_string(s.lq));
+    }
+}
+
+TEST_CASE("cuda backend: resize bilinear (both conventions) and bicubic scale") {
+    if (!have_device()) return;
+    Case c;
+    Tensor* x = c.input(7, 5, 3, 2);
+    Tensor* big = c.input(20, 16, 2, 2);
+    Tensor* grid = c.input(37, 37, 4, 1);
+    check(c,
+          {resize_bilinear(x, 13, 11, false), resize_bilinear(x, 13, 11, true), resize_bilinear(big, 9, 7, false),
+           resize_bilinear(big, 9, 7, true), resize_bilinear(x, 1, 1, true),
+           resize_bicubic_scale(grid, 36, 20, 36.0 / 37.0, 20.0 / 37.0), resize_bicubic_scale(x, 15, 9, 15.0 / 7, 9.0 / 5)},
+          1e-6, "resize");
+}
+
+TEST_CASE("cuda backend: chained graph, planner reuse, inputs refreshed between computes") {
+    if (!have_device()) return;
+    Case c;
+    Tensor* x = c.input(64, 50, 2);
+    Tensor* w1 = c.weight(DType::F16, 64, 128);
+    Tensor* w2 = c.weight(DType::Q8_0, 64, 64);
+    Tensor* h = x;
+    for (int i = 0; i < 4; ++i) {
+        Tensor* u = swiglu(linear(layer_norm(h, nullptr, nullptr, 1e-6f), w1, nullptr));
+        h = add(h, linear(u, w2, nullptr));
+    }
+    Backend* dev = device();
+    c.g.output(h);
+    auto cpu = make_backend("cpu", 2);
+    for (int round = 0; round < 2; ++round) {
+        if (round == 1) {  // new input values: the device must see them
+            auto v = ddtest::random_floats(size_t(x->nelements()), 99);
+            std::memcpy(x->data, v.data(), v.size() * sizeof(float));
+        }
+        cpu->compute(c.g);
+        dev->compute(c.g);
+        const double e = rel_diff(read_all(*dev, h), read_all(*cpu, h));
+        CHECK_MESSAGE(e <= 1e-5, "round " << round << ": rel diff " << e);
+    }
+    CHECK(dev->peak_bytes() < dev->naive_bytes());
+}
+
+TEST_CASE("cuda backend: bf16 and f16 precisions") {
+    if (!have_device()) return;
+    for (const char* be : {"cuda:bf16", "cuda:f16"}) {
+        const double tol = std::string(be) == "cuda:bf16" ? 2e-2 : 3e-3;
+        for (DType type : {DType::F32, DType::F16, DType::BF16, DType::Q4_0}) {
+            Case c;
+            Tensor* x = c.input(256, 40, 2);
+            Tensor* y = linear(x, c.weight(type, 256, 96), c.bias(96));
+            Tensor* img = c.input(20, 12, 32, 2);
+            const DType conv_type = dtype_traits(type).quantized ? DType::F16 : type;  // conv rows are kw long
+            Tensor* cv = conv2d(img, c.weight(conv_type, 3, 3, 32, 16), c.bias(16), 1, 1);
+            Tensor* pw = conv2d(img, c.weight(conv_type, 1, 1, 32, 16), nullptr, 1, 0);
+            Tensor* ct = conv_transpose2d(img, c.weight(type, 32, 2, 2, 8), c.bias(8), 2);
+            check(c, {y, cv, pw, ct}, tol, std::string("precision ") + name_of(type), be);
+        }
+    }
+}
