@@ -55,12 +55,7 @@ fi
 export OMP_NUM_THREADS=$threads
 total=$((warmup + runs))
 
-echo "== drivingdepth.cpp: dd-bench model, $frames x $views, $threads threads, $warmup warm-up + $runs timed" >&2
-"$ddbench" model "$model" --frames "$frames" --views "$views" --threads "$threads" --runs "$total" \
-  >"$logs/dd-bench.txt" 2>"$logs/dd-bench.err" || { cat "$logs/dd-bench.err" >&2; die "dd-bench failed"; }
-cat "$logs/dd-bench.txt" >&2
-
-echo "== PyTorch: bench/pytorch_bench.py, same weights, clip and threads" >&2
+echo "== PyTorch: bench/pytorch_bench.py, same weights, clip and threads (load average $(cut -d' ' -f1-3 /proc/loadavg))" >&2
 da3_arg=()
 [ -n "$da3" ] && da3_arg=(--da3 "$da3")
 "$python" "$here/pytorch_bench.py" --upstream "$upstream" "${da3_arg[@]}" --model "$model" \
@@ -68,6 +63,13 @@ da3_arg=()
   --json "$logs/pytorch.json" >"$logs/pytorch.out" 2>"$logs/pytorch.err" \
   || { cat "$logs/pytorch.err" >&2; die "pytorch_bench.py failed"; }
 grep -v '^\[INFO' "$logs/pytorch.err" >&2 || true
+
+echo "== drivingdepth.cpp: dd-bench model, $frames x $views, $threads threads, $warmup warm-up + $runs timed (load average $(cut -d' ' -f1-3 /proc/loadavg))" >&2
+"$ddbench" model "$model" --frames "$frames" --views "$views" --threads "$threads" --runs "$total" \
+  >"$logs/dd-bench.txt" 2>"$logs/dd-bench.err" || { cat "$logs/dd-bench.err" >&2; die "dd-bench failed"; }
+cat "$logs/dd-bench.txt" >&2
+cut -d' ' -f1 /proc/loadavg >"$logs/loadavg-after"
+
 
 "$python" - "$logs" "$warmup" "$model" <<'EOF'
 import json, re, statistics, sys, os
@@ -84,7 +86,9 @@ rss = re.search(r"peak RSS ([0-9.]+) GB", txt)
 pt = json.load(open(os.path.join(logs, "pytorch.json")))
 theirs = pt["forward_s"]
 cpu = pt["cpu"]
-print(f"machine: {cpu}, {os.cpu_count()} logical CPUs visible; {pt['threads']} threads on both sides")
+load_after = open(os.path.join(logs, "loadavg-after")).read().strip()
+print(f"machine: {cpu}, {os.cpu_count()} logical CPUs visible; {pt['threads']} threads on both sides; "
+      f"1-min load average after the PyTorch runs {pt['runs'][-1]['loadavg_1min_after']:.1f}, after dd-bench {load_after}")
 print(f"clip: {pt['frames']} frame(s) x {pt['views']} views at {pt['width']}x{pt['height']}, "
       f"weights {model} (random, {pt['parameters']:,} parameters), fp32 activations")
 print(f"drivingdepth.cpp  dd-bench model ({isa.group(1) if isa else '?'}): {ours:.3f} s per forward"
@@ -99,7 +103,9 @@ summary = {"machine": cpu, "threads": pt["threads"], "frames": pt["frames"], "vi
            "width": pt["width"], "height": pt["height"], "drivingdepth_cpp_s": ours,
            "drivingdepth_cpp_runs_s": ours_runs, "pytorch_s": theirs,
            "pytorch_runs_s": [r["wall_s"] for r in pt["runs"]], "torch": pt["torch"],
-           "ratio_pytorch_over_ours": ratio, "logs": logs}
+           "ratio_pytorch_over_ours": ratio, "pytorch_cpu_s": [r["cpu_s"] for r in pt["runs"]],
+           "loadavg_after": {"pytorch": pt["runs"][-1]["loadavg_1min_after"], "drivingdepth_cpp": float(load_after)},
+           "logs": logs}
 with open(os.path.join(logs, "summary.json"), "w") as f:
     json.dump(summary, f, indent=1)
 print("summary: " + json.dumps(summary))

@@ -343,21 +343,24 @@ def main():
         f"{torch.get_num_threads()} threads")
 
     def forward():
+        c0 = time.process_time()
         t0 = time.perf_counter()
         out = model.da3(images, w2c, K, sp_depth=sp_depth, views=args.views)
         t1 = time.perf_counter()
         metric = model.da3_metric(images)
         t2 = time.perf_counter()
-        return out, metric, t2 - t0, t1 - t0, t2 - t1
+        return out, metric, t2 - t0, t1 - t0, t2 - t1, time.process_time() - c0
 
     runs = []
     with torch.inference_mode():
         for i in range(args.warmup + args.runs):
-            out, metric, wall, anyview_s, metric_s = forward()
+            out, metric, wall, anyview_s, metric_s, cpu_s = forward()
             kind = "warm-up" if i < args.warmup else "timed"
-            log(f"{kind} forward {i + 1}: {wall:.3f} s (any-view branch {anyview_s:.3f} s, metric {metric_s:.3f} s)")
+            log(f"{kind} forward {i + 1}: {wall:.3f} s (any-view branch {anyview_s:.3f} s, metric {metric_s:.3f} s; "
+                f"process CPU time {cpu_s:.1f} s; load average {os.getloadavg()[0]:.1f})")
             if i >= args.warmup:
-                runs.append({"wall_s": wall, "anyview_s": anyview_s, "metric_s": metric_s})
+                runs.append({"wall_s": wall, "anyview_s": anyview_s, "metric_s": metric_s, "cpu_s": cpu_s,
+                             "loadavg_1min_after": os.getloadavg()[0]})
     walls = sorted(r["wall_s"] for r in runs)
     result = {
         "engine": "pytorch",

@@ -43,7 +43,8 @@ inline Weights make_weights(std::mt19937& rng, dd::DType type, int64_t rows, int
 inline const std::vector<dd::DType>& all_weight_types() {
     static const std::vector<dd::DType> t = {dd::DType::F32,  dd::DType::F16,  dd::DType::BF16,
                                              dd::DType::Q8_0, dd::DType::Q4_0, dd::DType::Q4_1,
-                                             dd::DType::Q5_0, dd::DType::Q5_1};
+                                             dd::DType::Q5_0, dd::DType::Q5_1, dd::DType::Q4_K,
+                                             dd::DType::Q5_K, dd::DType::Q6_K};
     return t;
 }
 

@@ -4,6 +4,7 @@
 // DD_CUDA) the cases print "skipped" and pass, so the file is compiled and run everywhere.
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <deque>
@@ -51,10 +52,16 @@ const std::string& why_no_device() {
     return r;
 }
 
+// Weight bytes live until the end of the run: the device caches weights by host address.
+std::deque<std::vector<unsigned char>>& weight_store() {
+    static std::deque<std::vector<unsigned char>> d;
+    return d;
+}
+
 // A graph plus the bytes its external (weight) leaves point into.
 struct Case {
     Graph g;
-    std::deque<std::vector<unsigned char>> bytes;
+    std::deque<std::vector<unsigned char>>& bytes = weight_store();
     uint32_t seed = 1;
 
     Tensor* input(int64_t n0, int64_t n1 = 1, int64_t n2 = 1, int64_t n3 = 1, float lo = -1, float hi = 1) {
@@ -219,9 +226,11 @@ TEST_CASE("cuda backend: rope2d") {
 TEST_CASE("cuda backend: linear, every weight type") {
     if (!have_device()) return;
     struct Shape { int64_t m, k, n; bool bias, strided; };
-    const Shape shapes[] = {{1, 64, 48, true, false}, {37, 96, 130, false, false}, {300, 256, 64, true, true}};
+    const Shape shapes[] = {{1, 64, 48, true, false}, {37, 96, 130, false, false}, {300, 256, 64, true, true},
+                            {70, 512, 40, true, false}};
     for (DType type : kt::all_weight_types())
         for (const Shape& s : shapes) {
+            if (s.k % kt::block_of(type)) continue;  // K-quant rows are 256 long
             Case c;
             Tensor* x = s.strided ? slice(c.input(s.k + 32, s.m), 0, 16, 16 + s.k) : c.input(s.k, s.m);
             Tensor* w = c.weight(type, s.k, s.n);
@@ -275,7 +284,7 @@ TEST_CASE("cuda backend: conv_transpose2d k = stride, every weight type") {
     for (DType type : kt::all_weight_types())
         for (int k : {2, 4}) {
             Case c;
-            const int64_t cin = k == 2 ? 64 : 32, cout = k == 2 ? 32 : 16;
+            const int64_t cin = std::max<int64_t>(k == 2 ? 64 : 32, kt::block_of(type)), cout = k == 2 ? 32 : 16;
             Tensor* x = c.input(18, 10, cin, 2);
             Tensor* w = c.weight(type, cin, k, k, cout);
             check(c, {conv_transpose2d(x, w, c.bias(cout), k), conv_transpose2d(x, w, nullptr, k)}, 1e-5,

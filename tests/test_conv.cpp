@@ -84,6 +84,9 @@ TEST_CASE("conv2d matches a direct double-precision convolution") {
         conv(1, 3, 4, 5, 2, 3, 3, 1, 1, 2, 2),      // padding larger than needed
         conv(1, 2, 3, 3, 3, 3, 3, 3, 3, 0, 0),      // one output pixel
         conv(1, 40, 23, 37, 33, 3, 3, 1, 1, 1, 1),  // K = 360 spans k blocks; odd channel count
+        conv(1, 256, 5, 7, 9, 1, 1, 1, 1, 0, 0),    // K = 256: k-quants too
+        conv(2, 64, 6, 8, 5, 2, 2, 2, 2, 0, 0),     // K = 256 through im2col
+        conv(1, 64, 7, 130, 6, 2, 2, 1, 1, 0, 0),   // K = 256, wide enough to read in place
     };
     for (cpu::Isa isa : kt::available_isas()) {
         cpu::set_isa(isa);

@@ -116,10 +116,12 @@ TEST_CASE("matmul with tiny cache blocks exercises every block boundary") {
         const cpu::gemm::Kernel k = cpu::gemm::active_kernel(1 << 20, DType::F32);
         // Blocks of two row panels, one k block of 32 and panels of three strips.
         cpu::gemm::override_blocking(2 * k.mr, 32, 3 * k.nr);
-        for (DType type : {DType::F32, DType::Q5_1, DType::BF16}) {
-            for (Shape s : {Shape{5 * k.mr + 3, 7 * k.nr + 5, 3 * 32 + 0, 1, 2, true},
-                            Shape{2 * k.mr, 3 * k.nr, 64, 0, 0, false},
-                            Shape{61, 10 * k.nr - 1, 96, 0, 3, true}}) {
+        // Q4_K has blocks of 256, so its k blocks are 256 even though 32 was asked for.
+        for (DType type : {DType::F32, DType::Q5_1, DType::BF16, DType::Q4_K}) {
+            const int64_t kb = std::max<int64_t>(32, kt::block_of(type));
+            for (Shape s : {Shape{5 * k.mr + 3, 7 * k.nr + 5, 3 * kb, 1, 2, true},
+                            Shape{2 * k.mr, 3 * k.nr, 2 * kb, 0, 0, false},
+                            Shape{61, 10 * k.nr - 1, 3 * kb, 0, 3, true}}) {
                 for (int nt : {1, 2}) {
                     cpu::set_threads(nt);
                     run_and_check(rng, s, type, 1e-5);

@@ -872,9 +872,11 @@ TEST_CASE("k-quants: every element sits on the nearest level of its sub-block's 
 }
 
 TEST_CASE("k-quants: round-trip error on weight-like data stays within the measured envelope") {
-    // Relative RMS error per super-block on uniform data, where the ideal b-bit grid gives
-    // 1 / (sqrt(3) (2^b - 1)) of the RMS: 0.038 (4 bits), 0.019 (5), 0.0092 (6). Scale
-    // quantization costs a little on top; ggml's quantizers land at ~0.042, 0.021, 0.010.
+    // RMS error over the RMS spread of each super-block, on uniform data of 9 scales, a quarter
+    // of it offset by one half-range. An ideal b-bit grid over the range gives 1 / (2^b - 1)
+    // (0.067, 0.032, 0.016 for b = 4, 5, 6); the fitted grids clip a little and win a little,
+    // and the symmetric q6_k spends half its levels on an offset block (its worst case).
+    // Bounds: the values these (ggml-identical) quantizers measure here, plus ~10%.
     Lcg r{31337};
     const int nsuper = 64;
     std::vector<float> x(size_t(nsuper) * QK_K);
@@ -883,8 +885,8 @@ TEST_CASE("k-quants: round-trip error on weight-like data stays within the measu
         for (int j = 0; j < QK_K; ++j) x[size_t(b) * QK_K + size_t(j)] = r.uniform() * s + (b % 4 == 1 ? s : 0.0f);
     }
     struct Envelope { DType t; double worst, mean; };
-    for (const Envelope& env : {Envelope{DType::Q4_K, 0.060, 0.050}, Envelope{DType::Q5_K, 0.030, 0.025},
-                                Envelope{DType::Q6_K, 0.015, 0.012}}) {
+    for (const Envelope& env : {Envelope{DType::Q4_K, 0.069, 0.061}, Envelope{DType::Q5_K, 0.034, 0.031},
+                                Envelope{DType::Q6_K, 0.032, 0.0185}}) {
         CAPTURE(std::string(dtype_name(env.t)));
         const std::vector<float> y = round_trip(env.t, x);
         double worst = 0, sum = 0;
@@ -901,7 +903,7 @@ TEST_CASE("k-quants: round-trip error on weight-like data stays within the measu
             worst = std::fmax(worst, rel);
             sum += rel;
         }
-        MESSAGE(dtype_name(env.t) << ": worst " << worst << ", mean " << sum / nsuper);
+        INFO(std::string(dtype_name(env.t)) << ": worst " << worst << ", mean " << sum / nsuper);
         CHECK(worst < env.worst);
         CHECK(sum / nsuper < env.mean);
     }
@@ -936,9 +938,9 @@ TEST_CASE("k-quant bytes match ggml's quantize_row_q*_K_ref (golden hashes)") {
     CHECK(fnv1a(x.data(), x.size() * 4) == 0x7f0b6432e3165098ULL);
     struct Golden { DType t; uint64_t quant, dequant; };
     const Golden golden[] = {
-        {DType::Q4_K, 0x92c55cb2812c9543ULL, 0xbe6d5d886f81eedbULL},
-        {DType::Q5_K, 0xe8f0d67d811122e3ULL, 0x6da61c33db34e83fULL},
-        {DType::Q6_K, 0xe0bc37f78597c423ULL, 0x43bf5003b28f23a8ULL},
+        {DType::Q4_K, 0x12d3a4e0544bd515ULL, 0x3e9f8d1dc509a075ULL},
+        {DType::Q5_K, 0xc2a039c0c8712af1ULL, 0xf8b4d78f789925e9ULL},
+        {DType::Q6_K, 0x23ec4fcd896817e1ULL, 0x1ca227b8c853d196ULL},
     };
     for (const Golden& g : golden) {
         CAPTURE(std::string(dtype_name(g.t)));

@@ -18,7 +18,7 @@ TypeSummary requantize_model(const RequantizeOptions& o) {
     GgufWriter w;
     for (const GgufKv& kv : in->kvs())
         if (kv.key != "drivingdepth.file_type") w.copy_kv(kv);
-    w.set_str("drivingdepth.file_type", dtype_name(o.type));
+    w.set_str("drivingdepth.file_type", o.requested ? "mixed" : dtype_name(o.type));
 
     struct Item {
         const GgufTensor* t;
@@ -29,7 +29,7 @@ TypeSummary requantize_model(const RequantizeOptions& o) {
     uint64_t total = 0;
     for (const GgufTensor& t : in->tensors()) {
         Item it{&t, std::vector<int64_t>(t.ne, t.ne + t.n_dims), {}};
-        it.c = choose_type(t.name, it.ne, o.type, o.keeps);
+        it.c = choose_type(t.name, it.ne, o.requested ? o.requested(t.name) : o.type, o.keeps);
         if (it.c.type != t.type && dtype_traits(t.type).quantized)
             fail("%s: tensor '%s' is already %s; dd-quantize needs F32, F16 or BF16 tensors (quantizing twice "
                  "loses precision): convert from the checkpoint instead",

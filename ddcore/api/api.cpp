@@ -16,6 +16,7 @@
 struct dd_model {
     std::unique_ptr<dd::GgufFile> file;
     dd::HParams hp;
+    dd::PrecomputedTables tables;  // positional embeddings at the input size, once per load
     int threads = 0;
     std::string backend;
 };
@@ -112,6 +113,7 @@ dd_status dd_model_load(const char* path, const dd_model_params* params, dd_mode
         auto m = std::make_unique<dd_model>();
         m->file = dd::GgufFile::open(path);
         m->hp = dd::read_hparams(*m->file);
+        m->tables = dd::precompute_tables(*m->file, m->hp);
         m->threads = p.n_threads;
         m->backend = "cpu";
         *out = m.release();
@@ -185,6 +187,7 @@ dd_status dd_run(dd_model* model, const dd_clip* clip, const dd_run_params* para
         }
         ro.backend = model->backend;
         ro.threads = model->threads;
+        ro.tables = &model->tables;
         if (p.progress)
             ro.progress = [&](const std::string& stage, double f) { return p.progress(stage.c_str(), float(f), p.progress_user) != 0; };
         auto res = std::make_unique<dd_result>();

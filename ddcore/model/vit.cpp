@@ -1,5 +1,6 @@
 #include "vit.h"
 
+#include "precomputed.h"
 #include "tensor/error.h"
 
 namespace dd {
@@ -65,7 +66,10 @@ VitOutputs vit_forward(const Module& m, const VitParams& p, Tensor* images, Tens
     patches = cont(permute(reshape(patches, P, D, S), 1, 0, 2, 3));           // (D, P, S)
     Tensor* cls = expand(reshape(m.w("cls_token"), D, 1, 1), D, 1, S, 1);
     VitOutputs out;
-    Tensor* x = add(concat(cls, patches, 1), interpolated_pos_embed(m, p, ph, pw));
+    const int64_t pe_ne[kMaxDims] = {D, n, 1, 1};
+    Tensor* pos = m.weights().table(pos_embed_table_name(m.prefix(), ph, pw), pe_ne);
+    if (!pos) pos = interpolated_pos_embed(m, p, ph, pw);
+    Tensor* x = add(concat(cls, patches, 1), pos);
     out.tokens_in = x;
 
     const std::vector<int32_t> local = rope_positions(ph, pw, false);

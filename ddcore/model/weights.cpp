@@ -1,6 +1,7 @@
 #include "weights.h"
 
 #include "tensor/error.h"
+#include "precomputed.h"
 #include "tensor/gguf.h"
 
 namespace dd {
@@ -21,6 +22,16 @@ Tensor* GraphWeights::get(const std::string& name) {
     Tensor* t = find(name);
     if (!t) fail("%s: missing tensor '%s'", f_.path().c_str(), name.c_str());
     return t;
+}
+
+Tensor* GraphWeights::table(const std::string& name, const int64_t ne[kMaxDims]) {
+    if (!tables_) return nullptr;
+    auto it = tables_->values.find(name);
+    if (it == tables_->values.end()) return nullptr;
+    if (int64_t(it->second.size()) != ne[0] * ne[1] * ne[2] * ne[3])
+        fail("precomputed table '%s' has %zu values, expected %lld", name.c_str(), it->second.size(),
+             (long long)(ne[0] * ne[1] * ne[2] * ne[3]));
+    return g_.external(DType::F32, ne, it->second.data(), name);
 }
 
 float Module::scalar(const std::string& name) const {

@@ -11,6 +11,7 @@
 namespace dd {
 
 class GgufFile;
+struct PrecomputedTables;
 
 // The weights of one graph: the file plus the leaves created so far.
 class GraphWeights {
@@ -20,10 +21,15 @@ public:
     Tensor* find(const std::string& name);  // nullptr when the file lacks it
     Graph& graph() { return g_; }
     const GgufFile& file() const { return f_; }
+    // Tables computed at load time (precomputed.h); null: compute them in the graph.
+    void use_tables(const PrecomputedTables* t) { tables_ = t; }
+    // A precomputed table as a leaf of shape ne (no copy), or null when there is none.
+    Tensor* table(const std::string& name, const int64_t ne[kMaxDims]);
 
 private:
     Graph& g_;
     const GgufFile& f_;
+    const PrecomputedTables* tables_ = nullptr;
     std::map<std::string, Tensor*> leaves_;
 };
 
@@ -39,6 +45,7 @@ public:
     Tensor* weight() const { return w("weight"); }
     Tensor* bias() const { return find("bias"); }
     Graph& graph() const { return w_->graph(); }
+    GraphWeights& weights() const { return *w_; }
     const std::string& prefix() const { return prefix_; }
     // Value of a one-element F32 weight (e.g. a learned scalar) read at graph-build time.
     float scalar(const std::string& name) const;

@@ -95,7 +95,9 @@ Mat4d transform_from_quaternion(const std::array<double, 3>& t, const std::array
 std::string pose_problem(const Mat4& m) {
     for (int i = 0; i < 16; ++i)
         if (!std::isfinite(m[i])) return strfmt("element [%d][%d] is not finite", i / 4, i % 4);
-    if (m[12] != 0 || m[13] != 0 || m[14] != 0 || m[15] != 1)
+    // Poses computed by a float inverse carry ~1e-8 in the last row; accept rounding noise.
+    const float tol = 1e-5f;
+    if (std::fabs(m[12]) > tol || std::fabs(m[13]) > tol || std::fabs(m[14]) > tol || std::fabs(m[15] - 1) > tol)
         return strfmt("the last row must be 0 0 0 1, got %g %g %g %g", m[12], m[13], m[14], m[15]);
     double err = 0;
     for (int i = 0; i < 3; ++i)

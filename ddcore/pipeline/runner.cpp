@@ -101,6 +101,7 @@ RunResult run_clip(const GgufFile& model, const HParams& hp, const ClipData& cli
         if (use_adapter) build_lidar_prompt(clip.sparse_depth.data(), clip.T, clip.V, clip.H, clip.W, in.sp_depth->f32());
     }
     GraphWeights weights(g, model);
+    weights.use_tables(opt.tables);
     NetworkOptions nopt;
     nopt.adapter = use_adapter;
     nopt.camera_decoder = r.mode == RunMode::Da3;

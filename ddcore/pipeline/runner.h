@@ -13,6 +13,7 @@
 
 #include "clip.h"
 #include "model/hparams.h"
+#include "model/precomputed.h"
 #include "tensor/backend.h"
 
 namespace dd {
@@ -28,6 +29,7 @@ struct RunOptions {
     std::string backend = "cpu";
     int threads = 0;        // <= 0: all cores
     int image_chunk = 4;    // images per chunk for full-resolution work
+    const PrecomputedTables* tables = nullptr;  // from the model's load (precomputed.h); optional
     // Called with the stage name and the fraction of graph nodes done; return false to cancel.
     std::function<bool(const std::string& stage, double fraction)> progress;
 };

@@ -59,14 +59,46 @@ template <size_t N> std::array<double, N> as_written(std::array<double, N> m) {
     return m;
 }
 
+// The shortest decimal that reads back as the same float32 (0.94, not 0.9399999976158142).
+double shortest(double v) {
+    char buf[32];
+    for (int digits = 6; digits < 9; ++digits) {
+        std::snprintf(buf, sizeof buf, "%.*g", digits, v);
+        if (std::strtof(buf, nullptr) == float(v)) return std::strtod(buf, nullptr);
+    }
+    return double(float(v));
+}
+
 template <size_t N> nlohmann::json rows(const std::array<double, N>& m, int cols) {
     nlohmann::json j = nlohmann::json::array();
     for (size_t r = 0; r < N / size_t(cols); ++r) {
         nlohmann::json row = nlohmann::json::array();
-        for (int c = 0; c < cols; ++c) row.push_back(float(m[r * size_t(cols) + size_t(c)]));
+        for (int c = 0; c < cols; ++c) row.push_back(shortest(m[r * size_t(cols) + size_t(c)]));
         j.push_back(row);
     }
     return j;
+}
+
+// Indented JSON with arrays of plain numbers on one line, so matrices read as rows.
+std::string pretty(const nlohmann::json& j) {
+    const std::string in = j.dump(1);
+    std::string out;
+    for (size_t i = 0; i < in.size(); ++i) {
+        if (in[i] == '[') {
+            const size_t end = in.find_first_of("[]{\"", i + 1);
+            if (end != std::string::npos && in[end] == ']') {
+                out += '[';
+                for (size_t k = i + 1; k < end; ++k)
+                    if (in[k] != '\n' && !(in[k] == ' ' && (out.back() == '[' || out.back() == ' '))) out += in[k];
+                while (out.back() == ' ') out.pop_back();
+                out += ']';
+                i = end;
+                continue;
+            }
+        }
+        out += in[i];
+    }
+    return out + "\n";
 }
 
 bool parse_size(const std::string& s, int* w, int* h) {
@@ -77,7 +109,7 @@ int run(const Options& o) {
     using namespace synth;
     namespace fs = std::filesystem;
     const auto t0 = std::chrono::steady_clock::now();
-    const Scene scene = make_scene(o.seed);
+    const Scene scene = make_scene(o.seed, (o.frames - 1) * o.step);
     const auto& ring = camera_ring();
     const bool extra_gt = o.gt_width > 0;
     const std::string gt_extra_dir = "gt_depth_" + std::to_string(o.gt_width) + "x" + std::to_string(o.gt_height);
@@ -134,7 +166,7 @@ int run(const Options& o) {
         {"cameras", cams},
         {"convention", "cam_to_world"},
         {"frames", frames}};
-    const std::string text = clip.dump(1) + "\n";
+    const std::string text = pretty(clip);
     dd::write_file_atomic(o.out + "/clip.json", text.data(), text.size());  // last: the build's stamp
     const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     if (!o.quiet)
@@ -191,6 +223,10 @@ int main(int argc, char** argv) {
             usage(stderr);
             return 2;
         }
+    }
+    if ((o.frames - 1) * o.step > 100) {
+        std::fprintf(stderr, "dd-synth: the drive (frames - 1) x step must stay within the 100 m street\n");
+        return 2;
     }
     try {
         return run(o);

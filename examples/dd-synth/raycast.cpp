@@ -31,6 +31,37 @@ inline bool slab(const Ray& r, const Slab& sl, const Vec3& lo, const Vec3& hi, d
 
 Slab make_slab(const Ray& r) { return Slab{{1.0 / r.d.x, 1.0 / r.d.y, 1.0 / r.d.z}}; }
 
+// Walks the BVH nearest-first; visit(object) tests its boxes and may lower *best. Stops early
+// when visit returns true (any-hit queries).
+template <class Visit> void traverse(const Scene& s, const Ray& r, const Slab& sl, const double* best, Visit&& visit) {
+    if (s.objects.empty()) return;
+    int stack[64], top = 0;
+    stack[top++] = 0;
+    while (top) {
+        const BvhNode& n = s.bvh[size_t(stack[--top])];
+        double t0, t1;
+        int ax;
+        if (!slab(r, sl, n.lo, n.hi, &t0, &t1, &ax) || t0 >= *best) continue;
+        if (n.count) {
+            for (int i = n.first; i < n.first + n.count; ++i)
+                if (visit(s.objects[size_t(i)])) return;
+            continue;
+        }
+        // Push the farther child first so the nearer one is visited first.
+        double ta, tb;
+        const BvhNode &a = s.bvh[size_t(n.first)], &b = s.bvh[size_t(n.first + 1)];
+        const bool ha = slab(r, sl, a.lo, a.hi, &ta, &t1, &ax), hb = slab(r, sl, b.lo, b.hi, &tb, &t1, &ax);
+        if (ha && hb) {
+            stack[top++] = ta < tb ? n.first + 1 : n.first;
+            stack[top++] = ta < tb ? n.first : n.first + 1;
+        } else if (ha) {
+            stack[top++] = n.first;
+        } else if (hb) {
+            stack[top++] = n.first + 1;
+        }
+    }
+}
+
 } // namespace
 
 bool cast(const Scene& s, const Ray& r, double t_max, Hit* hit) {
@@ -43,16 +74,17 @@ bool cast(const Scene& s, const Ray& r, double t_max, Hit* hit) {
         if (t > kEps && t < best) best = t, ground = true;
     }
     const Slab sl = make_slab(r);
-    for (const Object& o : s.objects) {
+    traverse(s, r, sl, &best, [&](const Object& o) {
         double t0, t1;
         int ax;
-        if (!slab(r, sl, o.lo, o.hi, &t0, &t1, &ax) || t0 >= best) continue;
+        if (!slab(r, sl, o.lo, o.hi, &t0, &t1, &ax) || t0 >= best) return false;
         for (int i = o.first; i < o.first + o.count; ++i) {
             const Box& b = s.boxes[size_t(i)];
             if (!slab(r, sl, b.lo, b.hi, &t0, &t1, &ax) || t0 < kEps || t0 >= best) continue;
             best = t0, best_box = &b, best_axis = ax, ground = false;
         }
-    }
+        return false;
+    });
     if (!best_box && !ground) return false;
     hit->t = best;
     hit->p = r.o + r.d * best;
@@ -80,16 +112,18 @@ bool occluded(const Scene& s, const Ray& r, double t_max) {
         if (t > kEps && t < t_max) return true;
     }
     const Slab sl = make_slab(r);
-    for (const Object& o : s.objects) {
+    bool found = false;
+    traverse(s, r, sl, &t_max, [&](const Object& o) {
         double t0, t1;
         int ax;
-        if (!slab(r, sl, o.lo, o.hi, &t0, &t1, &ax) || t0 >= t_max) continue;
+        if (!slab(r, sl, o.lo, o.hi, &t0, &t1, &ax) || t0 >= t_max) return false;
         for (int i = o.first; i < o.first + o.count; ++i) {
             const Box& b = s.boxes[size_t(i)];
-            if (slab(r, sl, b.lo, b.hi, &t0, &t1, &ax) && t0 >= kEps && t0 < t_max) return true;
+            if (slab(r, sl, b.lo, b.hi, &t0, &t1, &ax) && t0 >= kEps && t0 < t_max) return found = true;
         }
-    }
-    return false;
+        return false;
+    });
+    return found;
 }
 
 } // namespace synth

@@ -62,7 +62,7 @@ void add_lane(Scene& s, Rng& r, double y, int dir, double x0, double x1, double 
 
 } // namespace
 
-Scene make_scene(uint64_t seed) {
+Scene make_scene(uint64_t seed, double drive_m) {
     Scene s;
     Rng r(hash(seed, 0x5CE7E));
     const double X0 = s.x_min, X1 = s.x_max;
@@ -111,10 +111,11 @@ Scene make_scene(uint64_t seed) {
     const double park = 7.7;
     add_lane(s, r, -park, 1, X0 + 4, X1 - 4, 5.4, 8.5, 0.65);
     add_lane(s, r, park, -1, X0 + 4, X1 - 4, 5.4, 8.5, 0.65);
-    add_lane(s, r, -1.75, 1, X0 + 4, X1 - 6, 9, 22, 0.8, -8, 12);
+    add_lane(s, r, -1.75, 1, X0 + 4, X1 - 6, 9, 22, 0.8, -8, drive_m + 12);
     add_lane(s, r, -5.25, 1, X0 + 4, X1 - 6, 9, 22, 0.6);
     add_lane(s, r, 1.75, -1, X0 + 4, X1 - 6, 9, 22, 0.6);
     add_lane(s, r, 5.25, -1, X0 + 4, X1 - 6, 9, 22, 0.5);
+    build_bvh(s);
     return s;
 }
 

@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "bvh.h"
 #include "vec.h"
 
 namespace synth {
@@ -36,6 +37,7 @@ struct Object {
 struct Scene {
     std::vector<Box> boxes;
     std::vector<Object> objects;
+    std::vector<BvhNode> bvh;  // over objects; node 0 is the root
     // Street layout (shared by the generator and the ground texture).
     double road_half = 8.5;     // kerb line |y|
     double walk_outer = 12.0;   // back of the sidewalk |y|
@@ -45,7 +47,8 @@ struct Scene {
 };
 
 // Everything from the seed: building widths, heights, setbacks and colours; parked and lane
-// cars; street lights and signs. The ego lane (y = −1.75) is kept clear for x in [−8, 12].
-Scene make_scene(uint64_t seed);
+// cars; street lights and signs. The ego lane (y = −1.75) is kept clear for x in
+// [−8, drive_m + 12], where the ego drives from x = 0 to drive_m.
+Scene make_scene(uint64_t seed, double drive_m);
 
 } // namespace synth

@@ -22,11 +22,50 @@ template <> __device__ __forceinline__ float from_float<float>(float v) { return
 template <> __device__ __forceinline__ __half from_float<__half>(float v) { return __float2half_rn(v); }
 template <> __device__ __forceinline__ __nv_bfloat16 from_float<__nv_bfloat16>(float v) { return __float2bfloat16_rn(v); }
 
+// Sub-block scale and min j of a Q4_K/Q5_K super-block (quant_k.cpp: unpack_scale_min).
+__device__ __forceinline__ void scale_min_k4(int j, const unsigned char* q, int& sc, int& m) {
+    if (j < 4) {
+        sc = q[j] & 63;
+        m = q[j + 4] & 63;
+    } else {
+        sc = (q[j + 4] & 0xF) | ((q[j - 4] >> 6) << 4);
+        m = (q[j + 4] >> 4) | ((q[j] >> 6) << 4);
+    }
+}
+
+// Element c of a K-quant row (super-blocks of 256), as quant_k.cpp dequantizes it.
+__device__ float weight_at_k(const unsigned char* row, DType type, int64_t c) {
+    const int e = int(c % 256);
+    if (type == DType::Q6_K) {
+        const unsigned char* b = row + (c / 256) * 210;
+        const int h = e / 128, quarter = (e % 128) / 32, l = e % 32;
+        const unsigned char* ql = b + 64 * h;
+        const unsigned char* qh = b + 128 + 32 * h;
+        const signed char sc = static_cast<signed char>(b[192 + 8 * h + l / 16 + 2 * quarter]);
+        const int lo = quarter & 1 ? ql[l + 32] : ql[l];
+        const int q = ((quarter < 2 ? lo & 0xF : lo >> 4) | (((qh[l] >> (2 * quarter)) & 3) << 4)) - 32;
+        return __fmul_rn(__fmul_rn(half_bits(ld_u16(b + 208)), float(sc)), float(q));
+    }
+    const size_t bytes = type == DType::Q4_K ? 144 : 176;
+    const unsigned char* b = row + (c / 256) * bytes;
+    const int g = e / 64, hi = (e % 64) / 32, l = e % 32;
+    int sc, m;
+    scale_min_k4(2 * g + hi, b + 4, sc, m);
+    const float d1 = __fmul_rn(half_bits(ld_u16(b)), float(sc)), m1 = __fmul_rn(half_bits(ld_u16(b + 2)), float(m));
+    const unsigned char* qs = b + (type == DType::Q4_K ? 16 : 48) + 32 * g;
+    int q = hi ? qs[l] >> 4 : qs[l] & 0xF;
+    if (type == DType::Q5_K && (b[16 + l] & (1u << (2 * g + hi)))) q += 16;
+    return __fsub_rn(__fmul_rn(d1, float(q)), m1);
+}
+
 // Element c of a weight row of type `type`. Products and sums are rounded separately (no FMA),
 // as the scalar reference does.
 __device__ float weight_at(const unsigned char* row, int type, int64_t c) {
     const int j = int(c % 32);
     switch (DType(type)) {
+    case DType::Q4_K:
+    case DType::Q5_K:
+    case DType::Q6_K: return weight_at_k(row, DType(type), c);
     case DType::F32: return reinterpret_cast<const float*>(row)[c];
     case DType::F16: return half_bits(reinterpret_cast<const uint16_t*>(row)[c]);
     case DType::BF16: return bf16_bits(reinterpret_cast<const uint16_t*>(row)[c]);

@@ -81,8 +81,9 @@ struct CudaBackend::Impl {
     cudaStream_t stream = nullptr;
     cublasHandle_t blas = nullptr;
     DeviceBuffer arena, inputs, tables;
-    // Weights by host address; the byte count guards against a reused address.
-    struct Cached { void* dev; size_t bytes; };
+    // Weights by host address; size and a sample of the bytes guard against an address that
+    // now holds another tensor (a model freed and another loaded in its place).
+    struct Cached { void* dev; size_t bytes; uint64_t sample; };
     std::unordered_map<const void*, Cached> weights;
     size_t weight_bytes = 0;
     std::vector<char*> addr;
@@ -98,10 +99,22 @@ struct CudaBackend::Impl {
         if (stream) cudaStreamDestroy(stream);
     }
 
+    static uint64_t sample_of(const void* p, size_t bytes) {
+        const auto* b = static_cast<const unsigned char*>(p);
+        uint64_t h = 1469598103934665603ull ^ bytes;
+        for (int i = 0; i < 32 && bytes; ++i) {  // 32 bytes spread over the tensor, FNV-1a
+            h ^= b[size_t(i) * (bytes - 1) / 31];
+            h *= 1099511628211ull;
+        }
+        return h;
+    }
+
     char* upload_weight(const Tensor* t) {
         const size_t bytes = t->nbytes();
+        const uint64_t sample = sample_of(t->data, bytes);
         auto it = weights.find(t->data);
-        if (it != weights.end() && it->second.bytes == bytes) return static_cast<char*>(it->second.dev);
+        if (it != weights.end() && it->second.bytes == bytes && it->second.sample == sample)
+            return static_cast<char*>(it->second.dev);
         if (it != weights.end()) {
             weight_bytes -= it->second.bytes;
             DD_CUDA_CHECK(cudaStreamSynchronize(stream));
@@ -114,8 +127,9 @@ struct CudaBackend::Impl {
             fail_as(ErrorKind::Backend, "CUDA: out of device memory uploading weight '%s' (%zu bytes; %.2f GB of weights cached)",
                     t->name.c_str(), bytes, double(weight_bytes) / 1e9);
         }
-        DD_CUDA_CHECK(cudaMemcpy(dev, t->data, bytes, cudaMemcpyHostToDevice));
-        weights[t->data] = Cached{dev, bytes};
+        // Stream-ordered: the kernels of this compute run on the same (non-blocking) stream.
+        DD_CUDA_CHECK(cudaMemcpyAsync(dev, t->data, bytes, cudaMemcpyHostToDevice, stream));
+        weights[t->data] = Cached{dev, bytes, sample};
         weight_bytes += bytes;
         return static_cast<char*>(dev);
     }
@@ -126,12 +140,19 @@ struct CudaBackend::Impl {
 CudaBackend::CudaBackend(Precision precision, int device) : impl_(std::make_unique<Impl>()) {
     impl_->precision = precision;
     impl_->device = device;
-    int n = 0;
+    int n = 0, driver = 0, runtime = 0;
     cudaError_t e = cudaGetDeviceCount(&n);
     if (e != cudaSuccess || n == 0) {
-        const char* why = e == cudaSuccess ? "no CUDA device is present" : cudaGetErrorString(e);
         cudaGetLastError();
-        fail_as(ErrorKind::Backend, "CUDA backend unavailable: %s; use the cpu backend", why);
+        cudaDriverGetVersion(&driver);
+        cudaRuntimeGetVersion(&runtime);
+        std::string why = cudaGetErrorString(e);
+        if (e == cudaSuccess || e == cudaErrorNoDevice) why = "no CUDA device is present";
+        if (e == cudaErrorInsufficientDriver)
+            why = driver == 0 ? "no CUDA driver is installed"
+                              : strfmt("the CUDA driver (%d.%d) is older than this build's runtime (%d.%d)",
+                                       driver / 1000, driver % 1000 / 10, runtime / 1000, runtime % 1000 / 10);
+        fail_as(ErrorKind::Backend, "CUDA backend unavailable: %s; use the cpu backend", why.c_str());
     }
     if (device < 0 || device >= n)
         fail_as(ErrorKind::Backend, "CUDA backend: device %d does not exist (%d present)", device, n);
@@ -220,13 +241,13 @@ void CudaBackend::compute(Graph& g, const ComputeOptions& opt) {
         char* base = m.inputs.get(owned_bytes, m.stream);
         for (auto [s, off] : owned) {
             m.addr[size_t(s->id)] = base + off;
-            DD_CUDA_CHECK(cudaMemcpy(base + off, s->data, s->nbytes(), cudaMemcpyHostToDevice));
+            DD_CUDA_CHECK(cudaMemcpyAsync(base + off, s->data, s->nbytes(), cudaMemcpyHostToDevice, m.stream));
         }
     }
     const unsigned char* dtables = nullptr;
     if (!blob.empty()) {
         char* d = m.tables.get(blob.size(), m.stream);
-        DD_CUDA_CHECK(cudaMemcpy(d, blob.data(), blob.size(), cudaMemcpyHostToDevice));
+        DD_CUDA_CHECK(cudaMemcpyAsync(d, blob.data(), blob.size(), cudaMemcpyHostToDevice, m.stream));
         dtables = reinterpret_cast<unsigned char*>(d);
     }
     char* arena = plan.arena_bytes ? m.arena.get(plan.arena_bytes, m.stream) : nullptr;

@@ -1,6 +1,7 @@
 // CUDA backend: the same graphs on one NVIDIA GPU. Activations live in one device arena placed
 // by the CPU planner; weights are uploaded once and cached by host pointer; graph-owned inputs
 // are uploaded at every compute; every node runs on one stream with no host round-trip.
+// Keep one backend per loaded model: its weight cache is what makes the second clip cheap.
 // This header carries no CUDA types so plain C++ files can include it.
 #pragma once
 #include <memory>

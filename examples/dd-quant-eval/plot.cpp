@@ -1,0 +1,117 @@
+#include "plot.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "pipeline/image_write.h"
+#include "tensor/error.h"
+
+namespace ddqe {
+
+namespace {
+
+const Rgb kWhite{255, 255, 255}, kBlack{0, 0, 0}, kGrid{215, 215, 215}, kGrey{90, 90, 90};
+const Rgb kPalette[] = {{31, 119, 180}, {214, 39, 40}, {44, 160, 44}, {148, 103, 189}, {255, 127, 14},
+                        {140, 86, 75},  {227, 119, 194}, {23, 190, 207}, {188, 189, 34}};
+
+// A step of 1, 2 or 5 x 10^k giving about `n` intervals over `span`.
+double nice_step(double span, int n) {
+    const double raw = span / n, p = std::pow(10.0, std::floor(std::log10(raw)));
+    const double f = raw / p;
+    return (f < 1.5 ? 1 : f < 3.5 ? 2 : f < 7.5 ? 5 : 10) * p;
+}
+
+std::string tick_label(double v) {
+    if (v == 0) return "0";
+    return dd::strfmt("%g", v);
+}
+
+struct Axis {
+    double lo, hi;
+    bool log;
+    int p0, p1;  // pixel of lo and of hi
+    double to_px(double v) const {
+        const double t = log ? (std::log10(v) - lo) / (hi - lo) : (v - lo) / (hi - lo);
+        return p0 + t * (p1 - p0);
+    }
+};
+
+} // namespace
+
+Canvas render_plot(const PlotSpec& spec, int width, int height) {
+    Canvas c(width, height, kWhite);
+    const int left = 100, right = width - 30, top = 60, bottom = height - 70;
+    c.text((width - Canvas::text_width(spec.title, 2)) / 2, 18, spec.title, kBlack, 2);
+
+    double xmin = INFINITY, xmax = -INFINITY, ymin_pos = INFINITY, ymax = 0;
+    for (const PlotPoint& p : spec.points) {
+        if (!std::isfinite(p.x) || !std::isfinite(p.y)) continue;
+        xmin = std::min(xmin, p.x);
+        xmax = std::max(xmax, p.x);
+        ymax = std::max(ymax, p.y);
+        if (p.y > 0) ymin_pos = std::min(ymin_pos, p.y);
+    }
+    if (!std::isfinite(xmin)) {
+        xmin = 0;
+        xmax = 32;
+    }
+    if (xmax - xmin < 1) {  // one point (or all at one size): a unit-wide axis around it
+        xmin -= 0.5;
+        xmax += 0.5;
+    }
+    const double xstep = nice_step(xmax - xmin, 8);
+    Axis ax{std::floor(xmin / xstep) * xstep, std::ceil(xmax / xstep) * xstep, false, left, right};
+    if (ax.hi - xmax < 0.04 * (ax.hi - ax.lo)) ax.hi += xstep;  // room for the last label
+
+    const bool log_y = ymax > 0 && std::isfinite(ymin_pos) && ymax / ymin_pos > 30;
+    Axis ay{0, ymax > 0 ? ymax * 1.1 : 1.0, false, bottom, top};
+    if (log_y) ay = Axis{std::floor(std::log10(ymin_pos)) - 0.3, std::ceil(std::log10(ymax)), true, bottom - 14, top};
+
+    // Grid, ticks and tick labels.
+    for (double v = ax.lo; v <= ax.hi + 1e-9 * xstep; v += xstep) {
+        const int px = int(std::lround(ax.to_px(v)));
+        c.dashed_vline(px, top, bottom, kGrid);
+        c.line(px, bottom, px, bottom + 5, kBlack);
+        const std::string s = tick_label(std::round(v / xstep) * xstep);
+        c.text(px - Canvas::text_width(s) / 2, bottom + 10, s, kBlack);
+    }
+    auto y_tick = [&](double v, const std::string& s) {
+        const int py = int(std::lround(ay.to_px(v)));
+        c.dashed_hline(left, right, py, kGrid);
+        c.line(left - 5, py, left, py, kBlack);
+        c.text(left - 9 - Canvas::text_width(s), py - 3, s, kBlack);
+    };
+    if (log_y) {
+        for (int e = int(std::ceil(ay.lo)); e <= int(ay.hi); ++e) y_tick(std::pow(10.0, e), dd::strfmt("1E%d", e));
+        c.text(left - 9 - Canvas::text_width("0"), bottom - 3, "0", kBlack);
+    } else {
+        const double ystep = nice_step(ay.hi, 6);
+        for (double v = 0; v <= ay.hi + 1e-9 * ystep; v += ystep) y_tick(v, tick_label(std::round(v / ystep) * ystep));
+    }
+    c.line(left, top, left, bottom, kBlack);
+    c.line(left, bottom, right, bottom, kBlack);
+    c.text((left + right - Canvas::text_width(spec.x_label, 2)) / 2, height - 32, spec.x_label, kBlack, 2);
+    c.text_up(18, (top + bottom + Canvas::text_width(spec.y_label, 2)) / 2, spec.y_label, kBlack, 2);
+
+    // Points, labels beside them (alternately above and below to keep neighbours apart).
+    for (size_t i = 0; i < spec.points.size(); ++i) {
+        const PlotPoint& p = spec.points[i];
+        if (!std::isfinite(p.x) || !std::isfinite(p.y)) continue;
+        const Rgb col = kPalette[i % (sizeof kPalette / sizeof kPalette[0])];
+        const int px = int(std::lround(ax.to_px(p.x)));
+        const int py = int(std::lround(log_y && p.y <= 0 ? bottom : ay.to_px(p.y)));
+        c.disc(px, py, 5, col);
+        const int ly = i % 2 ? py + 8 : py - 16;
+        int lx = px + 8;
+        if (lx + Canvas::text_width(p.label) > width - 4) lx = px - 8 - Canvas::text_width(p.label);
+        c.text(lx, ly, p.label, kGrey);
+    }
+    return c;
+}
+
+void write_plot_png(const std::string& path, const PlotSpec& spec) {
+    const Canvas c = render_plot(spec);
+    dd::write_png_rgb8(path, c.pixels().data(), c.width(), c.height());
+}
+
+} // namespace ddqe

@@ -1,0 +1,25 @@
+// The error-against-size scatter plot (PNG): one labelled point per variant.
+#pragma once
+#include <string>
+#include <vector>
+
+#include "canvas.h"
+
+namespace ddqe {
+
+struct PlotPoint {
+    double x, y;
+    std::string label;
+};
+
+struct PlotSpec {
+    std::string title, x_label, y_label;
+    std::vector<PlotPoint> points;
+};
+
+// Linear x; y linear from 0, or logarithmic when the positive values span more than a decade
+// and a half (points with y = 0 then sit on the bottom edge, labelled as such).
+Canvas render_plot(const PlotSpec& spec, int width = 900, int height = 560);
+void write_plot_png(const std::string& path, const PlotSpec& spec);
+
+} // namespace ddqe
