@@ -65,8 +65,13 @@ da3_arg=()
 grep -v '^\[INFO' "$logs/pytorch.err" >&2 || true
 
 echo "== drivingdepth.cpp: dd-bench model, $frames x $views, $threads threads, $warmup warm-up + $runs timed (load average $(cut -d' ' -f1-3 /proc/loadavg))" >&2
-"$ddbench" model "$model" --frames "$frames" --views "$views" --threads "$threads" --runs "$total" \
-  >"$logs/dd-bench.txt" 2>"$logs/dd-bench.err" || { cat "$logs/dd-bench.err" >&2; die "dd-bench failed"; }
+# (bash's `time` gives the process's CPU seconds, load and warm-up included: a rough check of
+# how much CPU the run got on a busy machine)
+TIMEFORMAT='%U %S'
+if ! { time "$ddbench" model "$model" --frames "$frames" --views "$views" --threads "$threads" --runs "$total" \
+         >"$logs/dd-bench.txt" 2>"$logs/dd-bench.err"; } 2>"$logs/dd-bench.cputime"; then
+  cat "$logs/dd-bench.err" >&2; die "dd-bench failed"
+fi
 cat "$logs/dd-bench.txt" >&2
 cut -d' ' -f1 /proc/loadavg >"$logs/loadavg-after"
 
@@ -96,6 +101,11 @@ print(f"drivingdepth.cpp  dd-bench model ({isa.group(1) if isa else '?'}): {ours
 pt_runs = ", ".join("%.3f" % r["wall_s"] for r in pt["runs"])
 print(f"PyTorch {pt['torch']} fp32 upstream network:  {theirs:.3f} s per forward"
       f"  (timed runs {pt_runs}; peak RSS {pt['peak_rss_gb']:.2f} GB)")
+u, sy = (float(x) for x in open(os.path.join(logs, "dd-bench.cputime")).read().split()[:2])
+ours_cpu = (u + sy) / (warmup + len(ours_runs))
+pt_cpu = statistics.median(r["cpu_s"] for r in pt["runs"])
+print(f"CPU seconds per forward (all threads): drivingdepth.cpp ~{ours_cpu:.1f} (process total / forwards, "
+      f"load included), PyTorch {pt_cpu:.1f}")
 ratio = theirs / ours
 print(f"ratio PyTorch / drivingdepth.cpp = {ratio:.2f}  "
       f"({'drivingdepth.cpp faster' if ratio > 1 else 'PyTorch faster'})")
@@ -104,6 +114,7 @@ summary = {"machine": cpu, "threads": pt["threads"], "frames": pt["frames"], "vi
            "drivingdepth_cpp_runs_s": ours_runs, "pytorch_s": theirs,
            "pytorch_runs_s": [r["wall_s"] for r in pt["runs"]], "torch": pt["torch"],
            "ratio_pytorch_over_ours": ratio, "pytorch_cpu_s": [r["cpu_s"] for r in pt["runs"]],
+           "drivingdepth_cpp_cpu_s_approx": ours_cpu,
            "loadavg_after": {"pytorch": pt["runs"][-1]["loadavg_1min_after"], "drivingdepth_cpp": float(load_after)},
            "logs": logs}
 with open(os.path.join(logs, "summary.json"), "w") as f:

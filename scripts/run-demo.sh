@@ -17,7 +17,7 @@ done
 # A real model: the same choice as dd-run's default (DrivingDepth files first, then the largest).
 real=""
 if compgen -G "gguf-weights/*.gguf" > /dev/null; then
-  real=$( { ls -S gguf-weights/*.gguf | grep -i drivingdepth; ls -S gguf-weights/*.gguf; } | head -n 1)
+  real=$( { ls -S gguf-weights/*.gguf | grep -i drivingdepth; ls -S gguf-weights/*.gguf; } | head -n 1) || true
 fi
 if [ -n "$real" ]; then
   MODEL="$real"

@@ -10,6 +10,7 @@
 
 #include "model/cam_enc.h"
 #include "model/network.h"
+#include "pipeline/postprocess.h"
 #include "tensor/backend.h"
 #include "tensor/cpu/kernels.h"
 #include "tensor/error.h"
@@ -126,6 +127,38 @@ int bench_model(const std::vector<std::string>& args) {
         std::fprintf(stderr, "\n  run %d: %.3f s\n", r + 1, wall);
     }
 
+    // Post-processing as dd-run does it: ROE global scale to a sparse random LiDAR, sky fill.
+    double post_s = 0;
+    if (net.pix_scale) {
+        std::vector<float> maps[4];
+        Tensor* outs[4] = {net.prior_depth, net.pix_scale, net.prior_conf, net.sky};
+        for (int k = 0; k < 4; ++k) {
+            maps[k].resize(size_t(outs[k]->nelements()));
+            backend->read(outs[k], maps[k].data());
+        }
+        std::vector<float> lidar(maps[0].size(), 0.0f);
+        std::mt19937 rng(3);
+        for (size_t i = 0; i < lidar.size(); i += 23) lidar[i] = 2.0f + float(rng() % 7800) / 100.0f;  // ~4 % of pixels
+        auto t_post = std::chrono::steady_clock::now();
+        NestedInputs ni;
+        ni.prior_depth = maps[0].data();
+        ni.pix_scale = maps[1].data();
+        ni.prior_conf = maps[2].data();
+        ni.sky = maps[3].data();
+        ni.lidar = lidar.data();
+        ni.n_images = clip.S();
+        ni.height = clip.H;
+        ni.width = clip.W;
+        PostprocessOptions po;
+        po.roe.allow_empty = true;  // random weights may call every pixel sky
+        try {
+            postprocess_nested(ni, po);
+        } catch (const Error& e) {  // e.g. a random model that calls every pixel sky
+            std::fprintf(stderr, "  post-processing skipped: %s\n", e.what());
+        }
+        post_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_post).count();
+    }
+
     std::printf("dd-bench model: %s, %d frame(s) x %d views at %dx%d, backend %s, %d threads, isa %s\n", path.c_str(),
                 clip.T, clip.V, clip.W, clip.H, backend->name().c_str(), cpu::threads(), cpu::isa_name(cpu::active_isa()));
     std::printf("\n| stage | s | GFLOP | GFLOP/s |\n|---|---:|---:|---:|\n");
@@ -136,6 +169,7 @@ int bench_model(const std::vector<std::string>& args) {
         std::printf("| %s | %.3f | %.0f | %.1f |\n", s.name.c_str(), s.seconds, s.flops * 1e-9,
                     s.seconds > 0 ? s.flops * 1e-9 / s.seconds : 0.0);
     }
+    if (post_s > 0) std::printf("| ROE + sky fill (host) | %.3f | | |\n", post_s);
     std::printf("\n| op | count | s | GFLOP/s |\n|---|---:|---:|---:|\n");
     for (const OpStats& s : backend->stats())
         std::printf("| %s | %d | %.3f | %.1f |\n", op_name(s.op), s.count, s.seconds,
