@@ -54,6 +54,8 @@ struct Scratch {
         path = tmpl;
     }
     ~Scratch() {
+        // DD_TEST_KEEP_TMP keeps the directory (and the tiny clip in it, for running the tool by hand).
+        if (std::getenv("DD_TEST_KEEP_TMP")) return;
         std::error_code ec;
         std::filesystem::remove_all(path, ec);
     }

@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "pipeline/atomic_file.h"
+#include "pipeline/cloud_render.h"
 #include "pipeline/metrics.h"
 #include "pipeline/metrics_summary.h"
 #include "pipeline/output_writers.h"
@@ -99,6 +100,7 @@ nlohmann::json write_clip_outputs(const std::string& out, const dd_result* r, co
         clouds.push_back(cv);
     }
     const size_t points = dd::write_depth_point_cloud_ply(out + "/points.ply", clouds);
+    dd::write_bird_eye_png(out + "/points_bev.png", clouds);
     std::vector<dd::LidarSweep> sweeps;
     for (const dd::RawLidar& l : ctx.raw->lidar)
         if (l.present) sweeps.push_back({l.xyz.data(), l.xyz.size() / 3, l.sensor_to_world});
@@ -122,7 +124,7 @@ nlohmann::json write_clip_outputs(const std::string& out, const dd_result* r, co
         {"seconds", dd_result_seconds(r)},
         {"stage_seconds", stages},
         {"peak_activation_bytes", dd_result_peak_bytes(r)},
-        {"point_cloud", {{"file", "points.ply"}, {"points", points}}},
+        {"point_cloud", {{"file", "points.ply"}, {"points", points}, {"bird_eye_view", "points_bev.png"}}},
         {"metrics_reference", "input LiDAR (pipeline.md §11)"},
         {"metrics_avg", dd::average_to_json(summary.all)},
         {"per_camera_metrics", dd::groups_to_json(summary.per_camera)},
