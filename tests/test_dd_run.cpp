@@ -165,6 +165,31 @@ TEST_CASE("dd-run bad input: one clear message naming file and field, exit 2 or 
     j = good;
     j["frames"][0]["views"][4]["sparse_depth"]["path"] = "nope.npy";
     expect(run_with(j), 2, "nope.npy");
+    // One camera, one image size: frame 1 of CAM_FRONT at another size.
+    {
+        std::vector<uint8_t> rgb(size_t(30 * 20 * 3), 100);
+        dd::write_png_rgb8(dir + "/small.png", rgb.data(), 30, 20);
+    }
+    j = good;
+    j["frames"][1]["views"][1]["image"] = "small.png";
+    expect(run_with(j), 2, "one camera, one image size");
+    // A frame whose LiDAR lands in no view.
+    {
+        std::vector<float> zeros(42 * 70, 0.0f);
+        for (int v = 0; v < 6; ++v) dd::write_npy_f32(dir + "/empty" + std::to_string(v) + ".npy", zeros.data(), {42, 70});
+    }
+    j = good;
+    for (int v = 0; v < 6; ++v) j["frames"][1]["views"][v]["sparse_depth"]["path"] = "empty" + std::to_string(v) + ".npy";
+    expect(run_with(j), 2, "frame 1");
+    // A point cloud of the wrong record size.
+    write_text(dir + "/bad.pcd.bin", std::string(32, '\0'));
+    j = good;
+    for (auto& f : j["frames"]) {
+        for (auto& v : f["views"]) v.erase("sparse_depth");
+        f["lidar"] = {{"points", "bad.pcd.bin"}, {"format", "nuscenes_pcd_bin"},
+                      {"sensor_to_world", {{1, 0, 0, 0}, {0, 1, 0, 0}, {0, 0, 1, 0}, {0, 0, 0, 1}}}};
+    }
+    expect(run_with(j), 2, "size 32 bytes is not a multiple of the 20-byte nuscenes_pcd_bin record");
     // Model problems: not a GGUF file, a truncated one.
     write_text(dir + "/model.gguf", "this is not a model");
     expect(run_with(good, "--model " + dir + "/model.gguf"), 3, dir + "/model.gguf");
