@@ -10,6 +10,7 @@ if(NOT CMAKE_BUILD_TYPE)
 endif()
 
 option(DD_TESTS "Build the tests" ON)
+option(DD_TEST_TOOL_DEPS "Building a test also builds the tools it runs" ON)
 option(DD_NATIVE "Tune for this machine only (the default binary runs on any x86-64)" OFF)
 option(DD_SANITIZE "Build with AddressSanitizer + UBSan" OFF)
 option(DD_CUDA "Build the CUDA backend (needs the CUDA toolkit: nvcc, cuBLAS)" OFF)

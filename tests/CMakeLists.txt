@@ -5,6 +5,11 @@ target_include_directories(dd_test_main PUBLIC ${DOCTEST_INCLUDE} ${CMAKE_CURREN
 target_link_libraries(dd_test_main PUBLIC ddcore)
 
 file(GLOB DD_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp)
+# Debian's aarch64-linux-gnu-g++ 12 hits an internal compiler error vectorising a k-quant test
+# loop; the test gains nothing from vectorisation.
+if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(aarch64|arm64)$")
+  set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/test_quant.cpp PROPERTIES COMPILE_OPTIONS -fno-tree-vectorize)
+endif()
 list(REMOVE_ITEM DD_TEST_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/test_main.cpp)
 foreach(src ${DD_TEST_SOURCES})
   get_filename_component(name ${src} NAME_WE)
@@ -15,8 +20,11 @@ foreach(src ${DD_TEST_SOURCES})
   endif()
   set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
   add_test(NAME ${name} COMMAND ${name} WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})
-  # Tests drive the tools (dd-run, dd-parity, ...): building a test builds them.
-  add_dependencies(${name} ${DD_TOOL_TARGETS})
+  # Tests drive the tools (dd-run, dd-parity, ...): building a test builds them (the arm64
+  # cross-check builds only the op tests and turns this off).
+  if(DD_TEST_TOOL_DEPS)
+    add_dependencies(${name} ${DD_TOOL_TARGETS})
+  endif()
   set_tests_properties(${name} PROPERTIES ENVIRONMENT
     "DD_TEST_DATA=${CMAKE_CURRENT_SOURCE_DIR}/data;DD_BIN_DIR=${CMAKE_BINARY_DIR}/bin;DD_BUILD_DIR=${CMAKE_BINARY_DIR}")
 endforeach()

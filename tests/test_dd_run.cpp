@@ -28,30 +28,12 @@ using nlohmann::json;
 
 namespace {
 
-std::string bin(const char* tool) {
-    const char* d = std::getenv("DD_BIN_DIR");
-    return std::string(d ? d : "build/bin") + "/" + tool;
-}
-
-std::string tiny_model() {
-    const char* d = std::getenv("DD_BUILD_DIR");
-    return std::string(d ? d : "build") + "/gguf/drivingdepth-tiny-f32.gguf";
-}
-
-int run(const std::string& cmd, std::string* out) {
-    FILE* p = popen((cmd + " 2>&1").c_str(), "r");
-    REQUIRE(p != nullptr);
-    char buf[4096];
-    out->clear();
-    while (size_t n = fread(buf, 1, sizeof buf, p)) out->append(buf, n);
-    const int st = pclose(p);
-    return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-}
+std::string tiny_model() { return ddtest::build_dir() + "/gguf/drivingdepth-tiny-f32.gguf"; }
 
 std::string temp_dir() {
-    char tmpl[] = "/tmp/dd-run-test-XXXXXX";
-    REQUIRE(mkdtemp(tmpl) != nullptr);
-    return tmpl;
+    const std::string d = ddtest::make_temp_dir("run-test");
+    REQUIRE(!d.empty());
+    return d;
 }
 
 void write_text(const std::string& path, const std::string& text) { std::ofstream(path) << text; }
@@ -73,7 +55,7 @@ TEST_CASE("dd-run on the tiny clip: outputs, upstream agreement, and the C API b
     const std::string dir = temp_dir();
     write_tiny_clip(dir);
     std::string out;
-    const int rc = run(bin("dd-run") + " " + dir + "/clip.json --model " + tiny_model() + " --threads 2", &out);
+    const int rc = ddtest::run_command(ddtest::tool("dd-run") + " " + dir + "/clip.json --model " + tiny_model() + " --threads 2", &out);
     INFO(out);
     REQUIRE(rc == 0);
     const std::string res = dir + "/dd-out";
@@ -122,7 +104,7 @@ TEST_CASE("dd-run without LiDAR on a model without a camera decoder explains its
     const std::string dir = temp_dir();
     write_tiny_clip(dir);
     std::string out;
-    CHECK(run(bin("dd-run") + " " + dir + "/clip.json --no-lidar --quiet --model " + tiny_model(), &out) == 3);
+    CHECK(ddtest::run_command(ddtest::tool("dd-run") + " " + dir + "/clip.json --no-lidar --quiet --model " + tiny_model(), &out) == 3);
     CHECK(out.find("the clip has no LiDAR and the model has no camera decoder") != std::string::npos);
     struct stat st{};
     CHECK(stat((dir + "/dd-out").c_str(), &st) != 0);  // no partial outputs
@@ -134,7 +116,7 @@ TEST_CASE("dd-run bad input: one clear message naming file and field, exit 2 or 
     auto run_with = [&](const json& clip, const std::string& extra = "") {
         write_text(dir + "/bad.json", clip.dump());
         std::string out;
-        const int rc = run(bin("dd-run") + " " + dir + "/bad.json --quiet " + (extra.empty() ? "--model " + tiny_model() : extra), &out);
+        const int rc = ddtest::run_command(ddtest::tool("dd-run") + " " + dir + "/bad.json --quiet " + (extra.empty() ? "--model " + tiny_model() : extra), &out);
         return std::make_pair(rc, out);
     };
     auto expect = [&](std::pair<int, std::string> got, int code, const std::string& msg) {
@@ -145,7 +127,7 @@ TEST_CASE("dd-run bad input: one clear message naming file and field, exit 2 or 
     {
         write_text(dir + "/bad.json", "{\"version\": 1, \"cameras\": [");
         std::string out;
-        const int rc = run(bin("dd-run") + " " + dir + "/bad.json --quiet --model " + tiny_model(), &out);
+        const int rc = ddtest::run_command(ddtest::tool("dd-run") + " " + dir + "/bad.json --quiet --model " + tiny_model(), &out);
         CHECK(rc == 2);
         CHECK(out.find("bad.json") != std::string::npos);
     }
@@ -203,6 +185,6 @@ TEST_CASE("dd-run bad input: one clear message naming file and field, exit 2 or 
     struct stat st{};
     CHECK(stat((dir + "/dd-out").c_str(), &st) != 0);
     std::string out;
-    CHECK(run(bin("dd-run") + " --bogus", &out) == 2);
+    CHECK(ddtest::run_command(ddtest::tool("dd-run") + " --bogus", &out) == 2);
     CHECK(out.find("unknown option '--bogus'") != std::string::npos);
 }

@@ -3,6 +3,8 @@
 // noise, and the same seed gives the same bytes.
 #include <doctest/doctest.h>
 
+#include "test_util.h"
+
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -27,25 +29,10 @@ namespace fs = std::filesystem;
 
 namespace {
 
-std::string bin(const char* tool) {
-    const char* d = std::getenv("DD_BIN_DIR");
-    return std::string(d ? d : "build/bin") + "/" + tool;
-}
-
-int run(const std::string& cmd, std::string* out) {
-    FILE* p = popen((cmd + " 2>&1").c_str(), "r");
-    REQUIRE(p != nullptr);
-    char buf[4096];
-    out->clear();
-    while (size_t n = fread(buf, 1, sizeof buf, p)) out->append(buf, n);
-    const int st = pclose(p);
-    return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-}
-
 std::string temp_dir() {
-    char tmpl[] = "/tmp/dd-synth-test-XXXXXX";
-    REQUIRE(mkdtemp(tmpl) != nullptr);
-    return tmpl;
+    const std::string d = ddtest::make_temp_dir("synth-test");
+    REQUIRE(!d.empty());
+    return d;
 }
 
 constexpr int kW = 320, kH = 180, kFrames = 2;
@@ -64,7 +51,7 @@ const std::string& clip_dir() {
     static const TempDir dir{[] {
         const std::string d = temp_dir();
         std::string out;
-        const int rc = run(bin("dd-synth") + " --out " + d + " --width " + std::to_string(kW) + " --height " +
+        const int rc = ddtest::run_command(ddtest::tool("dd-synth") + " --out " + d + " --width " + std::to_string(kW) + " --height " +
                                std::to_string(kH) + " --frames " + std::to_string(kFrames) + " --seed 7 --quiet",
                            &out);
         INFO(out);
@@ -202,8 +189,8 @@ TEST_CASE("dd-synth: the same seed gives the same bytes, another seed another st
     std::string out;
     const std::string args = " --width " + std::to_string(kW) + " --height " + std::to_string(kH) + " --frames " +
                              std::to_string(kFrames) + " --quiet";
-    REQUIRE(run(bin("dd-synth") + " --out " + again + args + " --seed 7", &out) == 0);
-    REQUIRE(run(bin("dd-synth") + " --out " + other + args + " --seed 8", &out) == 0);
+    REQUIRE(ddtest::run_command(ddtest::tool("dd-synth") + " --out " + again + args + " --seed 7", &out) == 0);
+    REQUIRE(ddtest::run_command(ddtest::tool("dd-synth") + " --out " + other + args + " --seed 8", &out) == 0);
     size_t files = 0, differ = 0;
     for (const auto& e : fs::recursive_directory_iterator(clip_dir())) {
         if (!e.is_regular_file()) continue;
@@ -222,9 +209,9 @@ TEST_CASE("dd-synth: the same seed gives the same bytes, another seed another st
 
 TEST_CASE("dd-synth: bad arguments are exit code 2 with a message") {
     std::string out;
-    CHECK(run(bin("dd-synth") + " --width 3", &out) == 2);
+    CHECK(ddtest::run_command(ddtest::tool("dd-synth") + " --width 3", &out) == 2);
     CHECK(out.find("--width") != std::string::npos);
-    CHECK(run(bin("dd-synth") + " --gt-size 70", &out) == 2);
+    CHECK(ddtest::run_command(ddtest::tool("dd-synth") + " --gt-size 70", &out) == 2);
     CHECK(out.find("WxH") != std::string::npos);
-    CHECK(run(bin("dd-synth") + " --bogus", &out) == 2);
+    CHECK(ddtest::run_command(ddtest::tool("dd-synth") + " --bogus", &out) == 2);
 }

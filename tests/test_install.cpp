@@ -3,6 +3,8 @@
 // runs on real image files.
 #include <doctest/doctest.h>
 
+#include "test_util.h"
+
 #include <sys/stat.h>
 
 #include <cmath>
@@ -15,25 +17,10 @@
 
 namespace {
 
-std::string build_dir() {
-    const char* d = std::getenv("DD_BUILD_DIR");
-    return d ? d : "build";
-}
-
-int sh(const std::string& cmd, std::string* out) {
-    FILE* p = popen((cmd + " 2>&1").c_str(), "r");
-    REQUIRE(p != nullptr);
-    char buf[4096];
-    out->clear();
-    while (size_t n = fread(buf, 1, sizeof buf, p)) out->append(buf, n);
-    const int st = pclose(p);
-    return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-}
-
 std::string temp_dir() {
-    char tmpl[] = "/tmp/dd-install-test-XXXXXX";
-    REQUIRE(mkdtemp(tmpl) != nullptr);
-    return tmpl;
+    const std::string d = ddtest::make_temp_dir("install-test");
+    REQUIRE(!d.empty());
+    return d;
 }
 
 const char* kApp = R"(#include <stdio.h>
@@ -56,14 +43,14 @@ int main(int argc, char **argv) {
 } // namespace
 
 TEST_CASE("an external C project finds the installed library with pkg-config and with CMake") {
-    const std::string tmp = temp_dir(), prefix = tmp + "/prefix", model = build_dir() + "/gguf/drivingdepth-tiny-f32.gguf";
+    const std::string tmp = temp_dir(), prefix = tmp + "/prefix", model = ddtest::build_dir() + "/gguf/drivingdepth-tiny-f32.gguf";
     std::string out;
-    REQUIRE_MESSAGE(sh("cmake --install " + build_dir() + " --prefix " + prefix, &out) == 0, out);
+    REQUIRE_MESSAGE(ddtest::run_command("cmake --install " + ddtest::build_dir() + " --prefix " + prefix, &out) == 0, out);
     std::ofstream(tmp + "/app.c") << kApp;
 
     // pkg-config
     const std::string env = "PKG_CONFIG_PATH=" + prefix + "/lib/pkgconfig";
-    int rc = sh("cd " + tmp + " && cc -std=c99 -pedantic -Wall -Werror app.c $(" + env +
+    int rc = ddtest::run_command("cd " + tmp + " && cc -std=c99 -pedantic -Wall -Werror app.c $(" + env +
                     " pkg-config --cflags --libs ddcore) -o app_pc && LD_LIBRARY_PATH=" + prefix + "/lib ./app_pc " + model,
                 &out);
     INFO(out);
@@ -74,7 +61,7 @@ TEST_CASE("an external C project finds the installed library with pkg-config and
     std::ofstream(tmp + "/CMakeLists.txt") << "cmake_minimum_required(VERSION 3.18)\nproject(app C)\n"
                                               "find_package(ddcore 0.1 REQUIRED)\nadd_executable(app app.c)\n"
                                               "target_link_libraries(app PRIVATE ddcore::ddcore)\n";
-    rc = sh("cmake -S " + tmp + " -B " + tmp + "/build -DCMAKE_PREFIX_PATH=" + prefix + " >/dev/null && cmake --build " + tmp +
+    rc = ddtest::run_command("cmake -S " + tmp + " -B " + tmp + "/build -DCMAKE_PREFIX_PATH=" + prefix + " >/dev/null && cmake --build " + tmp +
                 "/build >/dev/null && " + tmp + "/build/app " + model,
             &out);
     INFO(out);
@@ -83,7 +70,7 @@ TEST_CASE("an external C project finds the installed library with pkg-config and
 }
 
 TEST_CASE("c-embed runs on image files and writes one depth map per view") {
-    const std::string tmp = temp_dir(), model = build_dir() + "/gguf/drivingdepth-tiny-f32.gguf";
+    const std::string tmp = temp_dir(), model = ddtest::build_dir() + "/gguf/drivingdepth-tiny-f32.gguf";
     std::vector<std::string> images;
     for (int v = 0; v < 6; ++v) {
         std::vector<uint8_t> rgb(size_t(96 * 64 * 3));
@@ -91,10 +78,10 @@ TEST_CASE("c-embed runs on image files and writes one depth map per view") {
         images.push_back(tmp + "/cam" + std::to_string(v) + ".png");
         dd::write_png_rgb8(images.back(), rgb.data(), 96, 64);
     }
-    std::string cmd = build_dir() + "/bin/c-embed " + model + " " + tmp + "/depth_";
+    std::string cmd = ddtest::build_dir() + "/bin/c-embed " + model + " " + tmp + "/depth_";
     for (const auto& p : images) cmd += " " + p;
     std::string out;
-    const int rc = sh(cmd, &out);
+    const int rc = ddtest::run_command(cmd, &out);
     INFO(out);
     REQUIRE(rc == 0);
     for (int v = 0; v < 6; ++v) {
@@ -104,6 +91,6 @@ TEST_CASE("c-embed runs on image files and writes one depth map per view") {
         CHECK(f.gcount() == long(d.size() * sizeof(float)));
         for (float x : d) CHECK_MESSAGE((std::isfinite(x) && x > 0), "view " << v);
     }
-    CHECK(sh(build_dir() + "/bin/c-embed " + model + " " + tmp + "/x " + tmp + "/missing.png", &out) == 2);
+    CHECK(ddtest::run_command(ddtest::build_dir() + "/bin/c-embed " + model + " " + tmp + "/x " + tmp + "/missing.png", &out) == 2);
     CHECK(out.find("missing.png") != std::string::npos);
 }

@@ -1,7 +1,11 @@
 // Shared helpers for the tests: seeded random data and error measures.
 #pragma once
+#include <sys/wait.h>
+
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
+#include <cstdlib>
 #include <random>
 #include <string>
 #include <vector>
@@ -34,6 +38,35 @@ inline double max_rel_error(const std::vector<float>& a, const std::vector<doubl
 inline std::string data_dir() {
     const char* d = std::getenv("DD_TEST_DATA");
     return d ? d : "tests/data";
+}
+
+// A built tool (CTest sets DD_BIN_DIR), the build folder (DD_BUILD_DIR).
+inline std::string tool(const char* name) {
+    const char* d = std::getenv("DD_BIN_DIR");
+    return std::string(d ? d : "build/bin") + "/" + name;
+}
+
+inline std::string build_dir() {
+    const char* d = std::getenv("DD_BUILD_DIR");
+    return d ? d : "build";
+}
+
+// Runs a shell command with stderr folded into stdout; returns its exit code (-1 if it did not
+// exit normally) and the output in *out.
+inline int run_command(const std::string& cmd, std::string* out) {
+    out->clear();
+    FILE* p = popen((cmd + " 2>&1").c_str(), "r");
+    if (!p) return -1;
+    char buf[4096];
+    while (size_t n = fread(buf, 1, sizeof buf, p)) out->append(buf, n);
+    const int st = pclose(p);
+    return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+}
+
+// A fresh folder under /tmp; empty string if it cannot be made.
+inline std::string make_temp_dir(const std::string& tag) {
+    std::string tmpl = "/tmp/dd-" + tag + "-XXXXXX";
+    return mkdtemp(&tmpl[0]) ? tmpl : std::string();
 }
 
 } // namespace ddtest

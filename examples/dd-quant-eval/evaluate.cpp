@@ -3,6 +3,8 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <csignal>
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 
@@ -14,6 +16,20 @@ namespace ddqe {
 
 namespace {
 
+// The scratch directory of the variant in progress, for the signal handler: a 2 GB temporary
+// model must not outlive an interrupted run. Plain char arrays: the handler may only unlink.
+char g_scratch[3][4096];
+
+extern "C" void remove_scratch_and_exit(int sig) {
+    if (g_scratch[0][0]) {
+        unlink(g_scratch[1]);
+        unlink(g_scratch[2]);
+        rmdir(g_scratch[0]);
+    }
+    signal(sig, SIG_DFL);
+    raise(sig);
+}
+
 // A fresh directory under $TMPDIR (or /tmp), removed with its contents however we leave.
 class ScratchDir {
 public:
@@ -22,12 +38,16 @@ public:
         std::string tmpl = std::string(base && *base ? base : "/tmp") + "/dd-quant-eval-XXXXXX";
         if (!mkdtemp(tmpl.data())) dd::fail("%s: cannot create a temporary directory (set TMPDIR)", tmpl.c_str());
         path_ = tmpl;
+        const std::string files[3] = {path_, model(), model() + ".tmp"};  // GgufWriter writes .tmp, renames
+        for (int i = 0; i < 3; ++i) std::snprintf(g_scratch[i], sizeof g_scratch[i], "%s", files[i].c_str());
+        for (int sig : {SIGINT, SIGTERM, SIGHUP}) signal(sig, remove_scratch_and_exit);
     }
     ~ScratchDir() {
+        g_scratch[0][0] = 0;
         std::error_code ec;
         std::filesystem::remove_all(path_, ec);
     }
-    const std::string& path() const { return path_; }
+    std::string model() const { return path_ + "/model.gguf"; }
 
 private:
     std::string path_;
@@ -48,7 +68,7 @@ EvalRow evaluate(const Variant& v, const EvalContext& ctx, const Reference& ref)
     ScratchDir dir;
     dd::RequantizeOptions q;
     q.in = ctx.model_path;
-    q.out = dir.path() + "/model.gguf";
+    q.out = dir.model();
     q.log = nullptr;
     if (v.kind == VariantKind::Type) q.type = v.type;
     else q.requested = [&v](const std::string& name) { return v.requested(name); };

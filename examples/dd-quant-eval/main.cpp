@@ -102,10 +102,11 @@ SensitivityResult sensitivity(Session& s, std::vector<EvalRow>* rows) {
     v.rules = p.rules;
     rows->push_back(s.run(v));
     const std::string text = recipe_text(p.rules);
-    res.proposal = dd::strfmt("\nproposed recipe for a budget of %s: everything at %s, %zu group(s) raised to %s "
-                              "(%s; row 'proposed' above):\n",
-                              dd::human_bytes(budget).c_str(), dd::dtype_name(low), p.raised.size(),
-                              dd::dtype_name(high), dd::human_bytes(rows->back().file_bytes).c_str()) + text;
+    res.proposal = dd::strfmt("\nproposed recipe for a budget of %s (%llu bytes): everything at %s, %zu group(s) "
+                              "raised to %s; the file has %llu bytes (row 'proposed' above):\n",
+                              dd::human_bytes(budget).c_str(), (unsigned long long)budget, dd::dtype_name(low),
+                              p.raised.size(), dd::dtype_name(high), (unsigned long long)rows->back().file_bytes) +
+                   text;
     if (!s.opt.recipe_out.empty()) dd::write_file_atomic(s.opt.recipe_out, text.data(), text.size());
     return res;
 }

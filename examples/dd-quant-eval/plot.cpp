@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
+#include <utility>
 
 #include "pipeline/image_write.h"
 #include "tensor/error.h"
@@ -38,7 +40,26 @@ struct Axis {
 
 } // namespace
 
-Canvas render_plot(const PlotSpec& spec, int width, int height) {
+namespace {
+
+// Variants with identical results (a K-quant that fell back to the type it falls back to) share
+// one point, labelled "A=B".
+PlotSpec merge_equal_points(const PlotSpec& in) {
+    PlotSpec out = in;
+    out.points.clear();
+    for (const PlotPoint& p : in.points) {
+        auto same = std::find_if(out.points.begin(), out.points.end(),
+                                 [&](const PlotPoint& q) { return q.x == p.x && q.y == p.y; });
+        if (same == out.points.end()) out.points.push_back(p);
+        else same->label += "=" + p.label;
+    }
+    return out;
+}
+
+} // namespace
+
+Canvas render_plot(const PlotSpec& spec_in, int width, int height) {
+    const PlotSpec spec = merge_equal_points(spec_in);
     Canvas c(width, height, kWhite);
     const int left = 100, right = width - 30, top = 60, bottom = height - 70;
     c.text((width - Canvas::text_width(spec.title, 2)) / 2, 18, spec.title, kBlack, 2);
@@ -93,18 +114,46 @@ Canvas render_plot(const PlotSpec& spec, int width, int height) {
     c.text((left + right - Canvas::text_width(spec.x_label, 2)) / 2, height - 32, spec.x_label, kBlack, 2);
     c.text_up(18, (top + bottom + Canvas::text_width(spec.y_label, 2)) / 2, spec.y_label, kBlack, 2);
 
-    // Points, labels beside them (alternately above and below to keep neighbours apart).
+    // Points first, then each label at the first spot near its point that overlaps no label
+    // placed before it (further out the more crowded the neighbourhood), with a leader line.
+    struct Box {
+        int x0, y0, x1, y1;
+        bool hits(const Box& o) const { return x0 < o.x1 && o.x0 < x1 && y0 < o.y1 && o.y0 < y1; }
+    };
+    std::vector<Box> placed;
+    std::vector<std::pair<int, int>> at(spec.points.size(), {-1, -1});
     for (size_t i = 0; i < spec.points.size(); ++i) {
         const PlotPoint& p = spec.points[i];
         if (!std::isfinite(p.x) || !std::isfinite(p.y)) continue;
-        const Rgb col = kPalette[i % (sizeof kPalette / sizeof kPalette[0])];
-        const int px = int(std::lround(ax.to_px(p.x)));
-        const int py = int(std::lround(log_y && p.y <= 0 ? bottom : ay.to_px(p.y)));
-        c.disc(px, py, 5, col);
-        const int ly = i % 2 ? py + 8 : py - 16;
-        int lx = px + 8;
-        if (lx + Canvas::text_width(p.label) > width - 4) lx = px - 8 - Canvas::text_width(p.label);
-        c.text(lx, ly, p.label, kGrey);
+        at[i] = {int(std::lround(ax.to_px(p.x))), int(std::lround(log_y && p.y <= 0 ? bottom : ay.to_px(p.y)))};
+        c.disc(at[i].first, at[i].second, 5, kPalette[i % (sizeof kPalette / sizeof kPalette[0])]);
+        placed.push_back({at[i].first - 6, at[i].second - 6, at[i].first + 6, at[i].second + 6});
+    }
+    for (size_t i = 0; i < spec.points.size(); ++i) {
+        if (at[i].first < 0) continue;
+        const auto [px, py] = at[i];
+        const int w = Canvas::text_width(spec.points[i].label), h = Canvas::text_height();
+        Box best{px + 8, py - 16, px + 8 + w, py - 16 + h};
+        bool found = false;
+        for (int ring = 0; ring < 12 && !found; ++ring) {
+            const int dy = 12 * ring;
+            for (int side = 0; side < 4 && !found; ++side) {
+                const int x = side % 2 ? px - 10 - w : px + 10;
+                const int y = side < 2 ? py - 16 - dy : py + 8 + dy;
+                const Box b{x - 1, y - 1, x + w + 1, y + h + 1};
+                if (b.x0 < left || b.x1 > width - 2 || b.y0 < top - 20 || b.y1 > bottom + 1) continue;
+                bool clear = true;
+                for (const Box& o : placed) clear = clear && !b.hits(o);
+                if (clear) {
+                    best = b;
+                    found = true;
+                }
+            }
+        }
+        placed.push_back(best);
+        const int lx = best.x0 + 1, ly = best.y0 + 1;
+        if (std::abs(ly + h / 2 - py) > 14) c.line(px, py, lx < px ? lx + w : lx, ly + h / 2, kGrid);
+        c.text(lx, ly, spec.points[i].label, kGrey);
     }
     return c;
 }

@@ -18,7 +18,8 @@ struct PlotSpec {
 };
 
 // Linear x; y linear from 0, or logarithmic when the positive values span more than a decade
-// and a half (points with y = 0 then sit on the bottom edge, labelled as such).
+// and a half (points with y = 0 then sit on the bottom edge, labelled as such). Points with
+// equal coordinates are drawn once, their labels joined with '='.
 Canvas render_plot(const PlotSpec& spec, int width = 900, int height = 560);
 void write_plot_png(const std::string& path, const PlotSpec& spec);
 
