@@ -5,10 +5,11 @@ target_include_directories(dd_test_main PUBLIC ${DOCTEST_INCLUDE} ${CMAKE_CURREN
 target_link_libraries(dd_test_main PUBLIC ddcore)
 
 file(GLOB DD_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp)
-# Debian's aarch64-linux-gnu-g++ 12 hits an internal compiler error vectorising a k-quant test
-# loop; the test gains nothing from vectorisation.
+# Debian's aarch64-linux-gnu-g++ 12 hits an internal compiler error vectorising reductions in
+# some test loops (the reference sums); test code gains nothing from vectorisation. The library
+# itself is built normally.
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(aarch64|arm64)$")
-  set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/test_quant.cpp PROPERTIES COMPILE_OPTIONS -fno-tree-vectorize)
+  set_source_files_properties(${DD_TEST_SOURCES} PROPERTIES COMPILE_OPTIONS -fno-tree-vectorize)
 endif()
 list(REMOVE_ITEM DD_TEST_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/test_main.cpp)
 foreach(src ${DD_TEST_SOURCES})
