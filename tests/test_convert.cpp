@@ -113,9 +113,9 @@ Run run(const std::string& cmd) {
     return {WIFEXITED(st) ? WEXITSTATUS(st) : -1, ss.str()};
 }
 
-std::string tool(const char* name) {
-    const char* d = std::getenv("DD_BIN_DIR");
-    std::string p = std::string(d ? d : "build/bin") + "/" + name;
+// The tool's path if it has been built, else "".
+std::string built_tool(const char* name) {
+    const std::string p = ddtest::tool(name);
     return exists(p) ? p : "";
 }
 
@@ -468,7 +468,7 @@ TEST_CASE("convert: --random writes every real shape with finite, deterministic 
 }
 
 TEST_CASE("cli: dd-convert and dd-quantize exit codes, messages and outputs") {
-    const std::string conv = tool("dd-convert"), quant = tool("dd-quantize");
+    const std::string conv = built_tool("dd-convert"), quant = built_tool("dd-quantize");
     if (conv.empty() || quant.empty()) {
         MESSAGE("skipped: dd-convert / dd-quantize not built (DD_BIN_DIR)");
         return;
