@@ -101,7 +101,7 @@ bool dir_is_empty(const std::string& dir) { return std::filesystem::is_empty(dir
 
 const char* const kHeader =
     "kind,variant,bpw,bpw_quantized,params,quantized_params,file_bytes,weight_bytes,activation_peak_bytes,"
-    "peak_bytes,seconds,absrel,delta1,max_abs_dspix,mean_abs_dspix,edge_cr,delta_edge_cr";
+    "peak_bytes,seconds,absrel,delta1,max_abs_dspix,mean_abs_dspix,edge_cr,delta_edge_cr,sky_changed_pct,scale_change_pct,absrel_same_scale";
 
 } // namespace
 
@@ -127,7 +127,7 @@ TEST_CASE("dd-quant-eval --types f32,q8_0 on the tiny model: table, CSV, plot, e
     REQUIRE(h < lines.size());
     size_t at = 0;
     for (const char* col : {"variant", "kind", "bpw", "bpw(q)", "file", "peak mem", "time s", "AbsRel", "delta1%",
-                            "max|dS|", "mean|dS|", "EdgeCR", "dEdgeCR"}) {
+                            "max|dS|", "mean|dS|", "EdgeCR", "dEdgeCR", "sky chg%", "d s_g %", "AbsRel@s"}) {
         const size_t p = lines[h].find(col, at);
         CHECK_MESSAGE(p != std::string::npos, col);
         if (p != std::string::npos) at = p + 1;
@@ -138,7 +138,7 @@ TEST_CASE("dd-quant-eval --types f32,q8_0 on the tiny model: table, CSV, plot, e
     CHECK(lines[h + 3].rfind("q8_0 ", 0) == 0);
     std::istringstream f32_cols(lines[h + 2]);
     std::vector<std::string> f32_fields{std::istream_iterator<std::string>(f32_cols), {}};
-    REQUIRE(f32_fields.size() == 15);  // "peak mem" and "file" values are "8.57 MB": two words each
+    REQUIRE(f32_fields.size() == 18);  // "peak mem" and "file" values are "8.57 MB": two words each
     CHECK(f32_fields[9] == "0");        // AbsRel
     CHECK(f32_fields[10] == "100.000"); // delta1
 
@@ -162,6 +162,9 @@ TEST_CASE("dd-quant-eval --types f32,q8_0 on the tiny model: table, CSV, plot, e
     CHECK(num(f32, "max_abs_dspix") == 0.0);
     CHECK(num(f32, "mean_abs_dspix") == 0.0);
     CHECK(num(f32, "delta_edge_cr") == 0.0);
+    CHECK(num(f32, "sky_changed_pct") == 0.0);
+    CHECK(num(f32, "scale_change_pct") == 0.0);
+    CHECK(num(f32, "absrel_same_scale") == 0.0);
     // q8_0: a real but small error; its quantized tensors cost exactly 34 bytes per 32 weights.
     CHECK(num(q8, "absrel") > 0.0);
     CHECK(num(q8, "absrel") < 0.05);

@@ -58,6 +58,14 @@ void Canvas::disc(int cx, int cy, int r, Rgb c) {
             if (x * x + y * y <= r * r + r) set(cx + x, cy + y, c);
 }
 
+void Canvas::ring(int cx, int cy, int r, Rgb c) {
+    for (int y = -r; y <= r; ++y)
+        for (int x = -r; x <= r; ++x) {
+            const int d = x * x + y * y;
+            if (d <= r * r + r && d >= (r - 2) * (r - 2)) set(cx + x, cy + y, c);
+        }
+}
+
 int Canvas::text_width(const std::string& s, int scale) { return int(s.size()) * (kGlyphW + 1) * scale; }
 int Canvas::text_height(int scale) { return kGlyphH * scale; }
 

@@ -22,6 +22,7 @@ public:
     void dashed_hline(int x0, int x1, int y, Rgb c);
     void dashed_vline(int x, int y0, int y1, Rgb c);
     void disc(int cx, int cy, int radius, Rgb c);
+    void ring(int cx, int cy, int radius, Rgb c);  // two pixels thick
     // Text with its top-left corner at (x, y), each font pixel drawn as scale x scale.
     void text(int x, int y, const std::string& s, Rgb c, int scale = 1);
     // The same turned 90 degrees counter-clockwise (reads bottom to top), for a y-axis title.

@@ -1,6 +1,7 @@
 #include "compare.h"
 
 #include <cmath>
+#include <vector>
 
 #include "pipeline/metrics.h"
 #include "tensor/error.h"
@@ -51,6 +52,23 @@ OutputError compare_outputs(const dd::RunResult& got, const Reference& ref) {
         sum += d;
     }
     e.mean_dspix = r.pix_scale.empty() ? 0 : sum / double(r.pix_scale.size());
+    // A pixel that turns into sky (or out of it) takes the sky depth: one such pixel moves AbsRel
+    // more than thousands of slightly-off ones, so the flips are counted separately.
+    size_t flips = 0;
+    for (size_t i = 0; i < r.sky_mask.size(); ++i) flips += (got.sky_mask[i] != 0) != (r.sky_mask[i] != 0);
+    e.sky_changed = r.sky_mask.empty() ? 0 : 100.0 * double(flips) / double(r.sky_mask.size());
+    // s_g multiplies every pixel: a variant that moves it shifts the whole depth map by that much.
+    e.scale_change = r.scale != 0 ? 100.0 * (double(got.scale) / double(r.scale) - 1.0) : NAN;
+    // ... so the error is also given with that shift taken out: what is left is the change of
+    // the depth map's shape (D_prior and S_pix), which no scale fit can repair.
+    e.absrel_same_scale = NAN;
+    if (got.scale != 0 && std::isfinite(got.scale)) {
+        std::vector<float> rescaled(got.depth.size());
+        const float k = r.scale / got.scale;
+        for (size_t i = 0; i < rescaled.size(); ++i) rescaled[i] = got.depth[i] * k;
+        const auto m = dd::depth_metrics(rescaled.data(), r.depth.data(), r.sky_mask.data(), r.depth.size());
+        if (m) e.absrel_same_scale = m->absrel;
+    }
     e.edge_cr = mean_edge_cr(got, ref.gray);
     e.delta_edge_cr = e.edge_cr - ref.edge_cr;
     return e;

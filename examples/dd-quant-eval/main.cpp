@@ -112,11 +112,13 @@ SensitivityResult sensitivity(Session& s, std::vector<EvalRow>* rows) {
 }
 
 void write_plot(const Session& s, const std::vector<EvalRow>& rows) {
-    PlotSpec spec{"DEPTH ERROR VS SIZE: " + base_name(s.opt.model), "bits per weight", "AbsRel vs reference", {}};
+    PlotSpec spec{"DEPTH ERROR VS SIZE: " + base_name(s.opt.model), "bits per weight", "AbsRel vs reference", {},
+                  "AbsRel", "AbsRel at the reference's s_g"};
     bool has_f32 = false;
     for (const EvalRow& r : rows) has_f32 |= r.variant.kind == VariantKind::Type && r.variant.type == dd::DType::F32;
-    if (!has_f32) spec.points.push_back({s.ref_row.size.bpw(), 0.0, "reference"});
-    for (const EvalRow& r : rows) spec.points.push_back({r.size.bpw(), r.error.absrel, r.variant.label});
+    if (!has_f32) spec.points.push_back({s.ref_row.size.bpw(), 0.0, "reference", 0.0});
+    for (const EvalRow& r : rows)
+        spec.points.push_back({r.size.bpw(), r.error.absrel, r.variant.label, r.error.absrel_same_scale});
     write_plot_png(s.opt.plot, spec);
 }
 

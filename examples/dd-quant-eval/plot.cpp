@@ -49,7 +49,9 @@ PlotSpec merge_equal_points(const PlotSpec& in) {
     out.points.clear();
     for (const PlotPoint& p : in.points) {
         auto same = std::find_if(out.points.begin(), out.points.end(),
-                                 [&](const PlotPoint& q) { return q.x == p.x && q.y == p.y; });
+                                 [&](const PlotPoint& q) {
+                                     return q.x == p.x && q.y == p.y && (q.y2 == p.y2 || (std::isnan(q.y2) && std::isnan(p.y2)));
+                                 });
         if (same == out.points.end()) out.points.push_back(p);
         else same->label += "=" + p.label;
     }
@@ -65,12 +67,17 @@ Canvas render_plot(const PlotSpec& spec_in, int width, int height) {
     c.text((width - Canvas::text_width(spec.title, 2)) / 2, 18, spec.title, kBlack, 2);
 
     double xmin = INFINITY, xmax = -INFINITY, ymin_pos = INFINITY, ymax = 0;
+    bool any_y2 = false;
     for (const PlotPoint& p : spec.points) {
         if (!std::isfinite(p.x) || !std::isfinite(p.y)) continue;
         xmin = std::min(xmin, p.x);
         xmax = std::max(xmax, p.x);
-        ymax = std::max(ymax, p.y);
-        if (p.y > 0) ymin_pos = std::min(ymin_pos, p.y);
+        for (double y : {p.y, p.y2}) {
+            if (!std::isfinite(y)) continue;
+            ymax = std::max(ymax, y);
+            if (y > 0) ymin_pos = std::min(ymin_pos, y);
+        }
+        any_y2 |= std::isfinite(p.y2);
     }
     if (!std::isfinite(xmin)) {
         xmin = 0;
@@ -125,9 +132,26 @@ Canvas render_plot(const PlotSpec& spec_in, int width, int height) {
     for (size_t i = 0; i < spec.points.size(); ++i) {
         const PlotPoint& p = spec.points[i];
         if (!std::isfinite(p.x) || !std::isfinite(p.y)) continue;
-        at[i] = {int(std::lround(ax.to_px(p.x))), int(std::lround(log_y && p.y <= 0 ? bottom : ay.to_px(p.y)))};
-        c.disc(at[i].first, at[i].second, 5, kPalette[i % (sizeof kPalette / sizeof kPalette[0])]);
+        auto y_px = [&](double y) { return int(std::lround(log_y && y <= 0 ? bottom : ay.to_px(y))); };
+        at[i] = {int(std::lround(ax.to_px(p.x))), y_px(p.y)};
+        const Rgb col = kPalette[i % (sizeof kPalette / sizeof kPalette[0])];
+        if (std::isfinite(p.y2)) {
+            const int py2 = y_px(p.y2);
+            c.line(at[i].first, at[i].second, at[i].first, py2, col);
+            c.ring(at[i].first, py2, 5, col);
+            placed.push_back({at[i].first - 6, py2 - 6, at[i].first + 6, py2 + 6});
+        }
+        c.disc(at[i].first, at[i].second, 5, col);
         placed.push_back({at[i].first - 6, at[i].second - 6, at[i].first + 6, at[i].second + 6});
+    }
+    if (any_y2) {  // legend, top right inside the frame
+        const int w = std::max(Canvas::text_width(spec.y_name), Canvas::text_width(spec.y2_name)) + 24;
+        const int x0 = right - w - 6, y0 = top + 6;
+        c.disc(x0 + 6, y0 + 4, 4, kGrey);
+        c.text(x0 + 16, y0 + 1, spec.y_name, kBlack);
+        c.ring(x0 + 6, y0 + 18, 4, kGrey);
+        c.text(x0 + 16, y0 + 15, spec.y2_name, kBlack);
+        placed.push_back({x0 - 2, y0 - 2, right, y0 + 26});
     }
     for (size_t i = 0; i < spec.points.size(); ++i) {
         if (at[i].first < 0) continue;

@@ -1,5 +1,6 @@
 // The error-against-size scatter plot (PNG): one labelled point per variant.
 #pragma once
+#include <cmath>
 #include <string>
 #include <vector>
 
@@ -10,11 +11,13 @@ namespace ddqe {
 struct PlotPoint {
     double x, y;
     std::string label;
+    double y2 = NAN;  // optional second value at the same x: a hollow ring tied to the point
 };
 
 struct PlotSpec {
     std::string title, x_label, y_label;
     std::vector<PlotPoint> points;
+    std::string y_name, y2_name;  // legend entries for y (filled) and y2 (hollow), when y2 is used
 };
 
 // Linear x; y linear from 0, or logarithmic when the positive values span more than a decade
