@@ -272,12 +272,8 @@ TEST_CASE("config: da3-nested-tiny is DA3 nested with a camera decoder and sky c
     CHECK(!mc.hp.has_drivingdepth());
 }
 
-TEST_CASE("config: drivingdepth-medium (real head sizes), when ../shared is there") {
-    const std::string p = "../shared/fixtures/drivingdepth-medium/config.json";
-    if (!std::ifstream(p)) {
-        MESSAGE("skipped: " << p << " not found");
-        return;
-    }
+TEST_CASE("config: drivingdepth-medium (real head sizes; only its config.json is in the repo)") {
+    const std::string p = ddtest::data_dir() + "/drivingdepth-medium/config.json";
     HParams hp = config_from_file(p).hp;
     CHECK(hp.anyview.embed_dim == 192);
     CHECK(hp.anyview.heads == 3);
