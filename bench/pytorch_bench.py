@@ -4,7 +4,9 @@
 Builds the upstream DrivingDepth network (NestedDepthAnything3Net from the upstream
 configs/drivingdepth.yaml), loads the same random weights that dd-bench runs (from our GGUF
 file, undoing the layout documented in gguf-weights/README.md, or from an upstream-layout
-safetensors file), and times fp32 forward passes on the CPU with a given thread count.
+safetensors file), and times forward passes: fp32 on the CPU with a given thread count, or on
+a CUDA GPU in fp32 or under bf16 autocast (what the upstream runner's accelerate
+`mixed_precision: bf16` does: fp32 weights, `torch.autocast("cuda", dtype=torch.bfloat16)`).
 
 What one timed forward is: the network only, the same graph that `dd-bench model` runs --
 `model.da3(images, w2c, K, sp_depth=prompt, views=V)` (camera encoder, ViT-G backbone with the
@@ -22,6 +24,7 @@ Prints one JSON object on stdout; progress goes to stderr.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib.abc
 import importlib.util
 import json
@@ -294,8 +297,14 @@ def main():
     ap.add_argument("--seed", type=int, default=1, help="seed of the random inputs")
     ap.add_argument("--allow-xformers", action="store_true",
                     help="let the upstream SwiGLU use xformers if installed (default: plain PyTorch)")
+    ap.add_argument("--device", default="cpu", choices=["cpu", "cuda"],
+                    help="where the forward runs (default cpu)")
+    ap.add_argument("--precision", default="fp32", choices=["fp32", "bf16"],
+                    help="fp32, or bf16 autocast as the upstream runner (CUDA only; default fp32)")
     ap.add_argument("--json", help="also write the JSON result to this file")
     args = ap.parse_args()
+    if args.precision == "bf16" and args.device != "cuda":
+        die("--precision bf16 needs --device cuda (the upstream runner autocasts on the GPU)")
     if args.frames < 1 or args.views < 1 or args.threads < 1 or args.runs < 1 or args.warmup < 0:
         die("--frames, --views, --threads and --runs must be positive, --warmup non-negative")
 
@@ -333,21 +342,40 @@ def main():
             log(f"warning: {len(res.missing_keys)} parameters not in the file keep their init "
                 f"(as the upstream runner's strict=False load does), e.g. {res.missing_keys[:3]}")
     model = model.float().eval()
+    if args.device == "cuda":
+        if not torch.cuda.is_available():
+            die("--device cuda: PyTorch sees no CUDA device")
+        model = model.cuda()
     n_params = sum(p.numel() for p in model.parameters())
     H = args.height or meta.get("image_h", 280)
     W = args.width or meta.get("image_w", 504)
     prompt_channels = model.da3.backbone.pretrained.channel_prompt_da
     images, w2c, K, sp_depth = make_inputs(args.frames, args.views, H, W, prompt_channels, args.seed)
+    if args.device == "cuda":
+        images, w2c, K, sp_depth = (x.cuda() for x in (images, w2c, K, sp_depth))
+    cuda = args.device == "cuda"
+
+    def sync():
+        if cuda:
+            torch.cuda.synchronize()
+
+    def autocast():
+        return torch.autocast("cuda", dtype=torch.bfloat16, enabled=args.precision == "bf16") if cuda \
+            else contextlib.nullcontext()
     load_s = time.perf_counter() - t_start
     log(f"{n_params:,} parameters, load {load_s:.1f} s; clip {args.frames}x{args.views} at {W}x{H}, "
         f"{torch.get_num_threads()} threads")
 
     def forward():
         c0 = time.process_time()
+        sync()
         t0 = time.perf_counter()
-        out = model.da3(images, w2c, K, sp_depth=sp_depth, views=args.views)
-        t1 = time.perf_counter()
-        metric = model.da3_metric(images)
+        with autocast():
+            out = model.da3(images, w2c, K, sp_depth=sp_depth, views=args.views)
+            sync()
+            t1 = time.perf_counter()
+            metric = model.da3_metric(images)
+            sync()
         t2 = time.perf_counter()
         return out, metric, t2 - t0, t1 - t0, t2 - t1, time.process_time() - c0
 
@@ -365,8 +393,8 @@ def main():
     result = {
         "engine": "pytorch",
         "torch": torch.__version__,
-        "dtype": "float32",
-        "device": "cpu",
+        "dtype": "float32" if args.precision == "fp32" else "bfloat16 autocast",
+        "device": torch.cuda.get_device_name() if cuda else "cpu",
         "cpu": cpu_name(),
         "threads": torch.get_num_threads(),
         "frames": args.frames,
@@ -381,10 +409,11 @@ def main():
         "forward_min_s": walls[0],
         "load_s": load_s,
         "peak_rss_gb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / (1024.0 * 1024.0),
+        "peak_device_gb": torch.cuda.max_memory_allocated() / 1e9 if cuda else None,
         "outputs": {
-            "depth_mean": float(out.depth.mean()),
-            "pix_scale_mean": float(out.pix_scale.mean()) if "pix_scale" in out else None,
-            "sky_mean": float(metric.sky.mean()),
+            "depth_mean": float(out.depth.float().mean()),
+            "pix_scale_mean": float(out.pix_scale.float().mean()) if "pix_scale" in out else None,
+            "sky_mean": float(metric.sky.float().mean()),
             "finite": bool(torch.isfinite(out.depth).all() and torch.isfinite(metric.sky).all()),
         },
         "upstream": {

@@ -322,6 +322,36 @@ TEST_CASE("cuda backend: attention, head sizes, strided q/k/v, grouped table") {
     }
 }
 
+// The 16-bit precisions take the tensor-core kernel for head size 64 (partial query and key
+// tiles, strided and broadcast k/v, the grouped table) and the F32 kernel for the others.
+TEST_CASE("cuda backend: attention in bf16 and f16 (tensor cores for head size 64)") {
+    if (!have_device()) return;
+    struct Shape { int64_t D, H, lq, lk, B; };
+    const Shape shapes[] = {{64, 3, 130, 200, 2}, {64, 2, 64, 64, 1}, {64, 1, 1, 129, 2}, {64, 2, 300, 5, 1},
+                            {64, 1, 2000, 1500, 1}, {96, 2, 24, 24, 1}};
+    for (const char* be : {"cuda:bf16", "cuda:f16"}) {
+        const double tol = std::string(be) == "cuda:bf16" ? 2e-2 : 3e-3;
+        for (const Shape& s : shapes) {
+            Case c;
+            const float scale = 1.0f / std::sqrt(float(s.D));
+            Tensor* q = c.input(s.D, s.H, s.lq, s.B, -2, 2);
+            Tensor* kv = c.input(2 * s.D * s.H, s.lk, s.B, 1, -2, 2);
+            const int64_t ne[4] = {s.D, s.H, s.lk, s.B};
+            const size_t nb[4] = {4, size_t(s.D) * 4, size_t(2 * s.D * s.H) * 4, size_t(2 * s.D * s.H * s.lk) * 4};
+            std::vector<Tensor*> outs{attention(q, view(kv, ne, nb, 0), view(kv, ne, nb, size_t(s.D * s.H) * 4), scale)};
+            Tensor* kp = c.input(s.D, s.H, s.lk, s.B + 2, -2, 2);
+            Tensor* vp = c.input(s.D, s.H, s.lk, s.B + 2, -2, 2);
+            std::vector<int32_t> groups;
+            for (int64_t b = 0; b < s.B; ++b)
+                for (int64_t g = 0; g < 3; ++g) groups.push_back(int32_t((b + 2 * g) % (s.B + 2)));
+            outs.push_back(attention(q, kp, vp, scale, c.g.own_table(groups), 3));
+            Tensor* ks = expand(c.input(s.D, s.H, s.lk, 1), s.D, s.H, s.lk, s.B);
+            outs.push_back(attention(q, ks, ks, scale));
+            check(c, outs, tol, "attention D " + std::to_string(s.D) + " lq " + std::to_string(s.lq), be);
+        }
+    }
+}
+
 TEST_CASE("cuda backend: resize bilinear (both conventions) and bicubic scale") {
     if (!have_device()) return;
     Case c;

@@ -20,6 +20,7 @@
 #include "pipeline/clip_json.h"
 #include "pipeline/image_write.h"
 #include "pipeline/npy.h"
+#include "tensor/backend.h"
 #include "tensor/safetensors.h"
 #include "test_util.h"
 #include "tiny_clip_util.h"
@@ -55,12 +56,13 @@ TEST_CASE("dd-run on the tiny clip: outputs, upstream agreement, and the C API b
     const std::string dir = temp_dir();
     write_tiny_clip(dir);
     std::string out;
-    const int rc = ddtest::run_command(ddtest::tool("dd-run") + " " + dir + "/clip.json --model " + tiny_model() + " --threads 2", &out);
+    const int rc = ddtest::run_command(ddtest::tool("dd-run") + " " + dir + "/clip.json --model " + tiny_model() + " --backend cpu --threads 2", &out);
     INFO(out);
     REQUIRE(rc == 0);
     const std::string res = dir + "/dd-out";
     json summary = json::parse(std::ifstream(res + "/summary.json"));
     CHECK(summary["mode"] == "drivingdepth");
+    CHECK(summary["backend"] == "cpu");
     CHECK(summary["samples"].size() == 12);
     CHECK(summary["metrics_avg"]["n_samples"] == 12);
     for (const char* f : {"/points.ply", "/depth/CAM_FRONT_0.png", "/depth_vis/CAM_FRONT_0.png", "/sky_mask/CAM_BACK_1.png",
@@ -182,6 +184,14 @@ TEST_CASE("dd-run bad input: one clear message naming file and field, exit 2 or 
     }
     expect(run_with(good, "--model " + dir + "/cut.gguf"), 3, "cut.gguf");
     expect(run_with(good, "--model " + tiny_model() + " --mode da3"), 3, "mode da3 needs the official camera decoder");
+    // Backend and precision choices.
+    expect(run_with(good, "--model " + tiny_model() + " --backend gpu"), 2, "dd-run: --backend must be auto, cpu or cuda");
+    expect(run_with(good, "--model " + tiny_model() + " --precision f64"), 2,
+           "dd-run: --precision must be auto, f32, bf16 or f16");
+    expect(run_with(good, "--model " + tiny_model() + " --backend cpu --precision bf16"), 3,
+           "dd-run: dd_model_load: the cpu backend computes in f32 only (precision bf16 needs CUDA)");
+    if (!dd::cuda_available(nullptr))
+        expect(run_with(good, "--model " + tiny_model() + " --backend cuda"), 3, "dd-run: dd_model_load: CUDA backend unavailable: ");
     struct stat st{};
     CHECK(stat((dir + "/dd-out").c_str(), &st) != 0);
     std::string out;

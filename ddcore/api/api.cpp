@@ -2,6 +2,7 @@
 #include <cstring>
 #include <exception>
 #include <memory>
+#include <mutex>
 #include <new>
 #include <string>
 
@@ -10,6 +11,7 @@
 #include "model/hparams.h"
 #include "pipeline/preprocess.h"
 #include "pipeline/runner.h"
+#include "tensor/backend.h"
 #include "tensor/error.h"
 #include "tensor/gguf.h"
 
@@ -18,7 +20,9 @@ struct dd_model {
     dd::HParams hp;
     dd::PrecomputedTables tables;  // positional embeddings at the input size, once per load
     int threads = 0;
-    std::string backend;
+    std::string backend;                  // make_backend name: "cpu", "cuda", "cuda:bf16", ...
+    std::unique_ptr<dd::Backend> device;  // a GPU backend, kept so its weights stay uploaded
+    std::mutex device_mutex;              // runs on it take turns (one stream)
 };
 
 struct dd_result {
@@ -58,6 +62,35 @@ dd_status guarded(dd_status general, F fn) {
     }
 }
 
+// The make_backend name for the params' backend and precision, or an error status.
+dd_status resolve_backend(const dd_model_params& p, std::string* name) {
+    const char* precisions[] = {"auto", "f32", "bf16", "f16"};
+    if (int(p.precision) < 0 || int(p.precision) > 3)
+        return set_error(DD_ERR_INVALID_ARGUMENT, dd::strfmt("dd_model_load: params.precision %d is not a dd_precision", int(p.precision)));
+    bool cuda = false;
+    std::string why;
+    switch (p.backend) {
+    case DD_BACKEND_CPU: break;
+    case DD_BACKEND_CUDA:
+        if (!dd::cuda_available(&why)) return set_error(DD_ERR_BACKEND, "dd_model_load: CUDA backend unavailable: " + why);
+        cuda = true;
+        break;
+    case DD_BACKEND_AUTO: cuda = dd::cuda_available(nullptr); break;
+    default:
+        return set_error(DD_ERR_INVALID_ARGUMENT, dd::strfmt("dd_model_load: params.backend %d is not a dd_backend", int(p.backend)));
+    }
+    if (!cuda) {
+        if (p.precision != DD_PRECISION_AUTO && p.precision != DD_PRECISION_F32)
+            return set_error(DD_ERR_BACKEND, dd::strfmt("dd_model_load: the cpu backend computes in f32 only (precision %s needs CUDA)",
+                                                        precisions[p.precision]));
+        *name = "cpu";
+        return DD_OK;
+    }
+    if (p.gpu_device < 0) return set_error(DD_ERR_INVALID_ARGUMENT, "dd_model_load: params.gpu_device is negative");
+    *name = p.precision == DD_PRECISION_F32 ? "cuda" : p.precision == DD_PRECISION_F16 ? "cuda:f16" : "cuda:bf16";
+    return DD_OK;
+}
+
 bool view_ok(const dd_result* r, int view) { return r && view >= 0 && view < r->r.T * r->r.V; }
 
 const float* view_map(const dd_result* r, const std::vector<float>& v, int view) {
@@ -79,6 +112,8 @@ dd_model_params dd_model_default_params(void) {
     p.struct_size = sizeof p;
     p.n_threads = 0;
     p.backend = DD_BACKEND_CPU;
+    p.precision = DD_PRECISION_AUTO;
+    p.gpu_device = 0;
     return p;
 }
 
@@ -107,15 +142,16 @@ dd_status dd_model_load(const char* path, const dd_model_params* params, dd_mode
                          dd::strfmt("dd_model_load: params.struct_size is %u, this library expects %zu "
                                     "(initialise with dd_model_default_params)",
                                     params->struct_size, sizeof(dd_model_params)));
-    if (p.backend != DD_BACKEND_CPU)
-        return set_error(DD_ERR_BACKEND, "dd_model_load: this build has no CUDA backend (only DD_BACKEND_CPU)");
+    std::string backend;
+    if (dd_status st = resolve_backend(p, &backend); st != DD_OK) return st;
     return guarded(DD_ERR_MODEL, [&] {
         auto m = std::make_unique<dd_model>();
         m->file = dd::GgufFile::open(path);
         m->hp = dd::read_hparams(*m->file);
         m->tables = dd::precompute_tables(*m->file, m->hp);
         m->threads = p.n_threads;
-        m->backend = "cpu";
+        m->backend = backend;
+        if (backend != "cpu") m->device = dd::make_backend(backend, p.n_threads, p.gpu_device);
         *out = m.release();
     });
 }
@@ -155,6 +191,7 @@ dd_status dd_model_get_info(const dd_model* model, dd_model_info* out) {
         out->n_parameters = params;
         std::snprintf(out->weight_type, sizeof out->weight_type, "%s", best_type.c_str());
         std::snprintf(out->name, sizeof out->name, "%s", model->file->get_str_or("general.name", "").c_str());
+        std::snprintf(out->backend, sizeof out->backend, "%s", model->backend.c_str());
     });
 }
 
@@ -186,11 +223,14 @@ dd_status dd_run(dd_model* model, const dd_clip* clip, const dd_run_params* para
         default: dd::fail("dd_run: params.mode %d is not a dd_mode", int(p.mode));
         }
         ro.backend = model->backend;
+        ro.shared_backend = model->device.get();
         ro.threads = model->threads;
         ro.tables = &model->tables;
         if (p.progress)
             ro.progress = [&](const std::string& stage, double f) { return p.progress(stage.c_str(), float(f), p.progress_user) != 0; };
         auto res = std::make_unique<dd_result>();
+        std::unique_lock<std::mutex> turn(model->device_mutex, std::defer_lock);
+        if (model->device) turn.lock();
         res->r = dd::run_clip(*model->file, hp, data, ro);
         res->clip = std::move(data);
         *out = res.release();

@@ -61,7 +61,20 @@ typedef enum {
     DD_ERR_INTERNAL = 6
 } dd_status;
 
-typedef enum { DD_BACKEND_CPU = 0, DD_BACKEND_CUDA = 1 } dd_backend;
+typedef enum {
+    DD_BACKEND_CPU = 0,
+    DD_BACKEND_CUDA = 1,  /* needs a build with DD_CUDA and an NVIDIA GPU; else DD_ERR_BACKEND */
+    DD_BACKEND_AUTO = 2   /* CUDA when this build has it and a GPU is present, else the CPU */
+} dd_backend;
+
+/* Arithmetic of the network. The CPU computes in f32 only; on CUDA, bf16/f16 round the
+   matrix-product and attention operands to 16 bits (F32 sums), as the upstream bf16 runner. */
+typedef enum {
+    DD_PRECISION_AUTO = 0, /* f32 on the CPU, bf16 on CUDA */
+    DD_PRECISION_F32 = 1,
+    DD_PRECISION_BF16 = 2,
+    DD_PRECISION_F16 = 3
+} dd_precision;
 
 typedef enum {
     DD_MODE_AUTO = 0,         /* drivingdepth if possible, else da3-roe with LiDAR, else da3 */
@@ -82,7 +95,9 @@ typedef int (*dd_progress_fn)(const char *stage, float fraction, void *user);
 typedef struct {
     uint32_t struct_size; /* = sizeof(dd_model_params); set by dd_model_default_params */
     int n_threads;        /* <= 0: all cores */
-    dd_backend backend;
+    dd_backend backend;   /* default DD_BACKEND_CPU */
+    dd_precision precision; /* default DD_PRECISION_AUTO */
+    int gpu_device;       /* CUDA device index (default 0) */
 } dd_model_params;
 
 typedef struct {
@@ -128,6 +143,7 @@ typedef struct {
     int64_t n_parameters;
     char weight_type[16];     /* dominant weight type, e.g. "f32", "q8_0" */
     char name[64];            /* general.name */
+    char backend[16];         /* what runs the network: "cpu", "cuda", "cuda:bf16", "cuda:f16" */
 } dd_model_info;
 
 DD_API const char *dd_version(void);

@@ -2,6 +2,7 @@
 
 #include <chrono>
 #include <cstring>
+#include <memory>
 
 #include "da3_nested.h"
 #include "lidar_prompt.h"
@@ -112,7 +113,12 @@ RunResult run_clip(const GgufFile& model, const HParams& hp, const ClipData& cli
     for (Tensor* t : {net.prior_depth, net.prior_conf, net.pix_scale, net.pix_conf, net.sky, net.metric_depth, net.cam_pose})
         if (t) g.output(t);
 
-    auto backend = make_backend(opt.backend, opt.threads);
+    std::unique_ptr<Backend> own;
+    Backend* backend = opt.shared_backend;
+    if (!backend) {
+        own = make_backend(opt.backend, opt.threads);
+        backend = own.get();
+    }
     ComputeOptions copt;
     copt.profile = true;
     if (opt.progress)

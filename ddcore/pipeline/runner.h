@@ -26,7 +26,10 @@ bool run_mode_from_name(const std::string& name, RunMode* out);
 
 struct RunOptions {
     RunMode mode = RunMode::Auto;
-    std::string backend = "cpu";
+    std::string backend = "cpu";  // make_backend name, used when `shared_backend` is null
+    // A backend kept by the caller across clips (a GPU keeps its uploaded weights); the caller
+    // serialises runs on it. Null: a fresh backend named by `backend` for this clip.
+    Backend* shared_backend = nullptr;
     int threads = 0;        // <= 0: all cores
     int image_chunk = 4;    // images per chunk for full-resolution work
     const PrecomputedTables* tables = nullptr;  // from the model's load (precomputed.h); optional

@@ -49,8 +49,12 @@ public:
 };
 
 // "cpu" (always available); "cuda" (F32, matches the CPU), "cuda:bf16" or "cuda:f16" (16-bit
-// GEMM inputs) when built with DD_CUDA; unknown names throw dd::Error listing the choices.
-std::unique_ptr<Backend> make_backend(const std::string& name, int threads = 0);
+// GEMM and attention operands) on GPU `gpu_device` when built with DD_CUDA; unknown names
+// throw dd::Error listing the choices.
+std::unique_ptr<Backend> make_backend(const std::string& name, int threads = 0, int gpu_device = 0);
+// Whether "cuda" backends can start here (built with DD_CUDA, a device and driver present);
+// else false and, in *why, the reason.
+bool cuda_available(std::string* why);
 const char* op_name(Op op);
 // Multiply-add work of one node, 2 FLOP per multiply-add (elementwise ops count 0).
 double node_flops(const Tensor* t);

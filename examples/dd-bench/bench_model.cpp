@@ -2,6 +2,7 @@
 
 #include <sys/resource.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -110,7 +111,6 @@ int bench_model(const std::vector<std::string>& args) {
         if (t) g.output(t);
     auto backend = make_backend(backend_name, threads);
     ComputeOptions opt;
-    opt.profile = true;
     int last_pct = -1;
     opt.progress = [&](int done, int total, int) {
         const int pct = 100 * done / total;
@@ -119,13 +119,22 @@ int bench_model(const std::vector<std::string>& args) {
         return true;
     };
     const double load_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_load).count();
-    double wall = 0;
-    for (int r = 0; r < runs; ++r) {
+    auto timed_compute = [&]() {
         auto t0 = std::chrono::steady_clock::now();
         backend->compute(g, opt);
-        wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    };
+    // Timed runs without per-node timing (on a GPU it adds an event per node); the per-stage and
+    // per-op tables come from one more, profiled run (the only run when --runs is 1).
+    double wall = 0;
+    for (int r = 0; r < runs && runs > 1; ++r) {
+        wall = timed_compute();
         std::fprintf(stderr, "\n  run %d: %.3f s\n", r + 1, wall);
     }
+    opt.profile = true;
+    const double profiled = timed_compute();
+    std::fprintf(stderr, "\n  %s: %.3f s\n", runs > 1 ? "profiled run" : "run 1", profiled);
+    if (runs == 1) wall = profiled;
 
     // Post-processing as dd-run does it: ROE global scale to a sparse random LiDAR, sky fill.
     double post_s = 0;
@@ -171,9 +180,12 @@ int bench_model(const std::vector<std::string>& args) {
     }
     if (post_s > 0) std::printf("| ROE + sky fill (host) | %.3f | | |\n", post_s);
     std::printf("\n| op | count | s | GFLOP/s |\n|---|---:|---:|---:|\n");
-    for (const OpStats& s : backend->stats())
+    std::vector<OpStats> ops = backend->stats();
+    std::sort(ops.begin(), ops.end(), [](const OpStats& a, const OpStats& b) { return a.seconds > b.seconds; });
+    for (const OpStats& s : ops)
         std::printf("| %s | %d | %.3f | %.1f |\n", op_name(s.op), s.count, s.seconds,
                     s.seconds > 0 ? s.flops * 1e-9 / s.seconds : 0.0);
+    if (runs > 1) std::printf("\nprofiled run %.3f s (per-node timing on; the tables above are from it)", profiled);
     std::printf("\nwall %.3f s (load %.2f s), %.0f GFLOP, %.1f GFLOP/s; planner peak %.2f GB (%.2f GB without reuse); "
                 "peak RSS %.2f GB\n",
                 wall, load_s, total_flops * 1e-9, total_flops * 1e-9 / wall, backend->peak_bytes() / 1e9,

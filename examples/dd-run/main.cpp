@@ -31,16 +31,25 @@ struct Options {
     double lidar_keep = 1.0;
     uint32_t seed = 0;
     dd_mode mode = DD_MODE_AUTO;
+    dd_backend backend = DD_BACKEND_AUTO;
+    dd_precision precision = DD_PRECISION_AUTO;
+    int gpu = 0;
 };
 
 void usage(FILE* f) {
     std::fputs(
-        "usage: dd-run CLIP.json|DIR [...] [--model F.gguf] [--out DIR] [--threads N] [--mode M]\n"
-        "              [--no-lidar] [--lidar-keep F --seed S] [--quiet] [--json]\n"
+        "usage: dd-run CLIP.json|DIR [...] [--model F.gguf] [--out DIR] [--backend B] [--precision P]\n"
+        "              [--gpu N] [--threads N] [--mode M] [--no-lidar] [--lidar-keep F --seed S]\n"
+        "              [--quiet] [--json]\n"
         "Metric depth for every view of each clip (docs/clip-json.md describes clip.json).\n"
         "  --model F      GGUF model (default: the clip's \"model\", else the best file in gguf-weights/)\n"
         "  --out DIR      output folder (default: dd-out/ beside the clip.json; with several clips,\n"
         "                 one sub-folder per clip)\n"
+        "  --backend B    auto|cpu|cuda (default auto: cuda when this build has it and a GPU is\n"
+        "                 present, else cpu)\n"
+        "  --precision P  auto|f32|bf16|f16 (default auto: f32 on the CPU, bf16 on CUDA as the\n"
+        "                 upstream runner; the CPU computes in f32 only)\n"
+        "  --gpu N        CUDA device index (default 0)\n"
         "  --threads N    CPU threads (default: all cores)\n"
         "  --mode M       auto|drivingdepth|da3-roe|da3 (default auto: drivingdepth when the model has\n"
         "                 the adapter and the clip has LiDAR)\n"
@@ -230,7 +239,21 @@ int main(int argc, char** argv) {
         else if (a == "--model") o.model = value();
         else if (a == "--out") o.out = value();
         else if (a == "--threads") o.threads = std::atoi(value().c_str());
-        else if (a == "--no-lidar") o.no_lidar = true;
+        else if (a == "--gpu") o.gpu = std::atoi(value().c_str());
+        else if (a == "--backend") {
+            const std::string b = value();
+            if (b == "auto") o.backend = DD_BACKEND_AUTO;
+            else if (b == "cpu") o.backend = DD_BACKEND_CPU;
+            else if (b == "cuda") o.backend = DD_BACKEND_CUDA;
+            else { std::fprintf(stderr, "dd-run: --backend must be auto, cpu or cuda\n"); return kBadInput; }
+        } else if (a == "--precision") {
+            const std::string pr = value();
+            if (pr == "auto") o.precision = DD_PRECISION_AUTO;
+            else if (pr == "f32") o.precision = DD_PRECISION_F32;
+            else if (pr == "bf16") o.precision = DD_PRECISION_BF16;
+            else if (pr == "f16") o.precision = DD_PRECISION_F16;
+            else { std::fprintf(stderr, "dd-run: --precision must be auto, f32, bf16 or f16\n"); return kBadInput; }
+        } else if (a == "--no-lidar") o.no_lidar = true;
         else if (a == "--quiet") o.quiet = true;
         else if (a == "--json") o.json = true;
         else if (a == "--seed") o.seed = uint32_t(std::strtoul(value().c_str(), nullptr, 10));
@@ -291,6 +314,9 @@ int main(int argc, char** argv) {
     }
     dd_model_params mp = dd_model_default_params();
     mp.n_threads = o.threads;
+    mp.backend = o.backend;
+    mp.precision = o.precision;
+    mp.gpu_device = o.gpu;
     dd_model* model = nullptr;
     if (dd_model_load(model_path.c_str(), &mp, &model) != DD_OK) {
         std::fprintf(stderr, "dd-run: %s\n", dd_last_error());
@@ -301,9 +327,10 @@ int main(int argc, char** argv) {
     std::memset(&base.model, 0, sizeof base.model);
     base.model.struct_size = sizeof base.model;
     dd_model_get_info(model, &base.model);
-    base.backend = "cpu";
+    base.backend = base.model.backend;
     base.threads = o.threads;
-    progress.note("model " + model_path + " (" + base.model.weight_type + (base.model.has_adapter ? ", DrivingDepth" : ", DA3 only") + ")");
+    progress.note("model " + model_path + " (" + base.model.weight_type + (base.model.has_adapter ? ", DrivingDepth" : ", DA3 only") +
+                  ") on " + base.backend);
 
     int worst = kOk;
     for (size_t i = 0; i < clips.size(); ++i) {

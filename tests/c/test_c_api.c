@@ -103,6 +103,7 @@ int main(int argc, char **argv) {
     dd_model_params mp = dd_model_default_params();
     dd_run_params rp = dd_run_default_params();
     dd_model_info info;
+    dd_status status;
     int fr = 0, vw = 0, h = 0, w = 0, s, i, finite = 1;
 
     EXPECT(strlen(dd_version()) > 0);
@@ -118,8 +119,28 @@ int main(int argc, char **argv) {
     EXPECT(dd_model_load(model_path, &mp, &m) == DD_ERR_INVALID_ARGUMENT);
     EXPECT(strstr(dd_last_error(), "struct_size is 4") != NULL);
     mp = dd_model_default_params();
-    mp.backend = DD_BACKEND_CUDA;
+    mp.precision = DD_PRECISION_BF16;
     EXPECT(dd_model_load(model_path, &mp, &m) == DD_ERR_BACKEND);
+    EXPECT(strcmp(dd_last_error(), "dd_model_load: the cpu backend computes in f32 only (precision bf16 needs CUDA)") == 0);
+    mp = dd_model_default_params();
+    mp.backend = (dd_backend)7;
+    EXPECT(dd_model_load(model_path, &mp, &m) == DD_ERR_INVALID_ARGUMENT);
+    EXPECT(strcmp(dd_last_error(), "dd_model_load: params.backend 7 is not a dd_backend") == 0);
+    mp = dd_model_default_params();
+    mp.backend = DD_BACKEND_CUDA;
+    /* Without a GPU (or a CUDA build) a clear DD_ERR_BACKEND; with one, a CUDA model. */
+    status = dd_model_load(model_path, &mp, &m);
+    if (status == DD_OK) {
+        memset(&info, 0, sizeof info);
+        info.struct_size = sizeof info;
+        EXPECT(dd_model_get_info(m, &info) == DD_OK);
+        EXPECT(strcmp(info.backend, "cuda:bf16") == 0);
+        dd_model_free(m);
+        m = NULL;
+    } else {
+        EXPECT(status == DD_ERR_BACKEND);
+        EXPECT(strncmp(dd_last_error(), "dd_model_load: CUDA backend unavailable: ", 41) == 0);
+    }
     mp = dd_model_default_params();
 
     /* Load and describe the model. */
@@ -134,6 +155,7 @@ int main(int argc, char **argv) {
     EXPECT(info.input_width == W && info.input_height == H);
     EXPECT(info.has_adapter == 1);
     EXPECT(strcmp(info.weight_type, "f32") == 0);
+    EXPECT(strcmp(info.backend, "cpu") == 0);
 
     /* Bad clips. */
     make_clip(&clip);

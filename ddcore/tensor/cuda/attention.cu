@@ -1,4 +1,5 @@
-// Flash attention, F32 on the CUDA cores: softmax(q kᵀ·scale) v with an online softmax over
+// Flash attention, F32 on the CUDA cores (the F32 precision, and head sizes the tensor-core
+// kernel of attention_mma.cu does not take): softmax(q kᵀ·scale) v with an online softmax over
 // key tiles held in shared memory, so no Lq x Lk matrix ever exists.
 //   A block of 128 threads owns 128/G queries of one (head, batch); G lanes share a query, each
 //   holding DL of its dims (q and the output accumulator in registers), and combine partial
@@ -7,19 +8,11 @@
 //   batch groups[b·n_groups + g]; tile rows are resolved through that table, never gathered.
 #include <cmath>
 
+#include "attention.cuh"
 #include "ops.cuh"
 
 namespace dd::cuda {
 namespace {
-
-struct AttnArgs {
-    const char *q, *k, *v;
-    int64_t q_nb[4], k_nb[4], v_nb[4];  // byte strides: [1] head, [2] token, [3] batch
-    int D, H, Lq, Lk, ng;
-    const int32_t* groups;
-    float scale;
-    float* out;
-};
 
 constexpr int kThreads = 128, kTileK = 32;
 
@@ -168,6 +161,7 @@ void run_attention(Ctx& c, const Tensor* t) {
     a.scale = t->fp[0];
     a.out = c.f32(t);
     const int batch = int(q->ne[3]);
+    if (c.precision != Precision::F32 && flash_mma_supported(a)) return flash_mma(a, batch, c.precision, c.stream);
     if (a.D <= 16) launch<1, 16>(a, batch, c.stream);
     else if (a.D <= 32) launch<1, 32>(a, batch, c.stream);
     else if (a.D <= 64) launch<2, 32>(a, batch, c.stream);

@@ -5,6 +5,7 @@
 #include <cuda_runtime.h>
 
 #include <cstdint>
+#include <unordered_map>
 #include <vector>
 
 #include "../error.h"
@@ -83,6 +84,29 @@ private:
 // Bytes one op may take from the scratch pool at once; ops chunk their work to stay inside.
 constexpr size_t kScratchBudget = size_t(256) << 20;
 
+// Device copies of model weights converted to a GEMM operand type (16-bit, or F32 from a block
+// quantization), made once and kept, so repeated computes convert nothing. Keyed by the
+// weight's device copy and the target type.
+class ConvertedWeights {
+public:
+    ConvertedWeights() = default;
+    ConvertedWeights(const ConvertedWeights&) = delete;
+    ConvertedWeights& operator=(const ConvertedWeights&) = delete;
+    ~ConvertedWeights();
+    // The copy of `dev` as type `g` (an enum value), or null.
+    void* find(const void* dev, int g) const;
+    // Allocates room for a new copy (fails with a clear message when the device is full).
+    void* add(const void* dev, int g, size_t bytes, const char* name);
+    // Forgets (and frees) every copy of `dev`, whose memory is being given back.
+    void drop(const void* dev);
+    size_t bytes() const { return bytes_; }
+
+private:
+    struct Entry { int g; void* copy; size_t bytes; };
+    std::unordered_map<const void*, std::vector<Entry>> by_dev_;
+    size_t bytes_ = 0;
+};
+
 // What the node runners need: the stream, cuBLAS, device addresses and host-built tables.
 struct Ctx {
     cudaStream_t stream = nullptr;
@@ -91,6 +115,7 @@ struct Ctx {
     const std::vector<char*>* addr = nullptr;   // device address by tensor id
     const std::vector<size_t>* table_off = nullptr;  // by node id: offset into the table blob
     const unsigned char* tables = nullptr;      // device copy of the blob
+    ConvertedWeights* converted = nullptr;      // the backend's cache of converted weights
 
     char* ptr(const Tensor* t) const { return (*addr)[size_t(t->id)]; }
     float* f32(const Tensor* t) const { return reinterpret_cast<float*>(ptr(t)); }

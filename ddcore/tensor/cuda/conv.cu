@@ -88,7 +88,7 @@ void run_conv2d(Ctx& c, const Tensor* t) {
     float* out = c.f32(t);
 
     std::unique_ptr<Scratch> wkeep;
-    const void* W = weight_operand(c, c.ptr(w), w->type, cout, g.K, gt, wkeep);
+    const void* W = weight_operand(c, w, cout, g.K, gt, wkeep);
     const bool pointwise = g.kh == 1 && g.kw == 1 && g.sh == 1 && g.sw == 1 && g.ph == 0 && g.pw == 0;
     const size_t per_image = size_t(g.K * g.P) * eb;
 
@@ -130,7 +130,7 @@ void run_conv_transpose2d(Ctx& c, const Tensor* t) {
     const size_t eb = gemm_type_bytes(gt);
 
     std::unique_ptr<Scratch> wkeep;
-    const void* W = weight_operand(c, c.ptr(w), w->type, cols, cin, gt, wkeep);
+    const void* W = weight_operand(c, w, cols, cin, gt, wkeep);
     const size_t per_image = size_t(cols * P) * sizeof(float) + (gt == GemmType::F32 ? 0 : size_t(cin * P) * eb);
     const int64_t chunk = std::clamp<int64_t>(int64_t(kScratchBudget / per_image), 1, imgs);
     Scratch y(c.stream, size_t(cols * P * chunk) * sizeof(float));

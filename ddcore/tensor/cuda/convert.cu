@@ -141,22 +141,74 @@ GemmType gemm_type(Precision p) {
 
 size_t gemm_type_bytes(GemmType g) { return g == GemmType::F32 ? 4 : 2; }
 
-const void* weight_operand(Ctx& c, const void* w, DType wtype, int64_t rows, int64_t k, GemmType g,
-                           std::unique_ptr<Scratch>& keep) {
-    if ((wtype == DType::F32 && g == GemmType::F32) || (wtype == DType::BF16 && g == GemmType::BF16) ||
-        (wtype == DType::F16 && g == GemmType::F16))
-        return w;
-    keep = std::make_unique<Scratch>(c.stream, size_t(rows * k) * gemm_type_bytes(g));
+namespace {
+
+void convert_weight(cudaStream_t s, const void* w, DType wtype, int64_t rows, int64_t k, GemmType g, void* dst) {
     const auto* src = static_cast<const unsigned char*>(w);
     const int64_t rb = int64_t(dtype_row_bytes(wtype, k));
     const unsigned grid = grid_capped(rows * k);
     switch (g) {
-    case GemmType::F32: k_dequant<<<grid, 256, 0, c.stream>>>(src, int(wtype), rows, k, rb, keep->as<float>()); break;
-    case GemmType::BF16: k_dequant<<<grid, 256, 0, c.stream>>>(src, int(wtype), rows, k, rb, keep->as<__nv_bfloat16>()); break;
-    case GemmType::F16: k_dequant<<<grid, 256, 0, c.stream>>>(src, int(wtype), rows, k, rb, keep->as<__half>()); break;
+    case GemmType::F32: k_dequant<<<grid, 256, 0, s>>>(src, int(wtype), rows, k, rb, static_cast<float*>(dst)); break;
+    case GemmType::BF16: k_dequant<<<grid, 256, 0, s>>>(src, int(wtype), rows, k, rb, static_cast<__nv_bfloat16*>(dst)); break;
+    case GemmType::F16: k_dequant<<<grid, 256, 0, s>>>(src, int(wtype), rows, k, rb, static_cast<__half*>(dst)); break;
     }
     DD_CUDA_LAUNCHED();
+}
+
+} // namespace
+
+const void* weight_operand(Ctx& c, const Tensor* w, int64_t rows, int64_t k, GemmType g,
+                           std::unique_ptr<Scratch>& keep) {
+    const DType wtype = w->type;
+    const void* dev = c.ptr(w);
+    if ((wtype == DType::F32 && g == GemmType::F32) || (wtype == DType::BF16 && g == GemmType::BF16) ||
+        (wtype == DType::F16 && g == GemmType::F16))
+        return dev;
+    const size_t bytes = size_t(rows * k) * gemm_type_bytes(g);
+    if (c.converted && w->op == Op::Leaf && !w->graph_owned) {
+        if (void* done = c.converted->find(dev, int(g))) return done;
+        void* copy = c.converted->add(dev, int(g), bytes, w->name.c_str());
+        convert_weight(c.stream, dev, wtype, rows, k, g, copy);
+        return copy;
+    }
+    keep = std::make_unique<Scratch>(c.stream, bytes);
+    convert_weight(c.stream, dev, wtype, rows, k, g, keep->as<void>());
     return keep->as<void>();
+}
+
+ConvertedWeights::~ConvertedWeights() {
+    for (auto& [dev, list] : by_dev_)
+        for (const Entry& e : list) cudaFree(e.copy);
+}
+
+void* ConvertedWeights::find(const void* dev, int g) const {
+    auto it = by_dev_.find(dev);
+    if (it == by_dev_.end()) return nullptr;
+    for (const Entry& e : it->second)
+        if (e.g == g) return e.copy;
+    return nullptr;
+}
+
+void* ConvertedWeights::add(const void* dev, int g, size_t bytes, const char* name) {
+    void* copy = nullptr;
+    if (cudaMalloc(&copy, bytes ? bytes : 1) != cudaSuccess) {
+        cudaGetLastError();
+        fail_as(ErrorKind::Backend, "CUDA: out of device memory converting weight '%s' (%zu bytes; %.2f GB of converted weights cached)",
+                name, bytes, double(bytes_) / 1e9);
+    }
+    by_dev_[dev].push_back(Entry{g, copy, bytes});
+    bytes_ += bytes;
+    return copy;
+}
+
+void ConvertedWeights::drop(const void* dev) {
+    auto it = by_dev_.find(dev);
+    if (it == by_dev_.end()) return;
+    for (const Entry& e : it->second) {
+        cudaFree(e.copy);
+        bytes_ -= e.bytes;
+    }
+    by_dev_.erase(it);
 }
 
 void convert_rows(cudaStream_t s, const float* x, int64_t ld, int64_t rows, int64_t k, GemmType g, void* dst) {

@@ -86,6 +86,7 @@ struct CudaBackend::Impl {
     struct Cached { void* dev; size_t bytes; uint64_t sample; };
     std::unordered_map<const void*, Cached> weights;
     size_t weight_bytes = 0;
+    ConvertedWeights converted;  // declared after `weights`: destroyed first
     std::vector<char*> addr;
     std::vector<size_t> table_off;
     const Graph* graph = nullptr;
@@ -118,6 +119,7 @@ struct CudaBackend::Impl {
         if (it != weights.end()) {
             weight_bytes -= it->second.bytes;
             DD_CUDA_CHECK(cudaStreamSynchronize(stream));
+            converted.drop(it->second.dev);
             cudaFree(it->second.dev);
             weights.erase(it);
         }
@@ -137,23 +139,30 @@ struct CudaBackend::Impl {
     void run(const Tensor* t, Ctx& c);
 };
 
+bool device_present(std::string* why) {
+    int n = 0, driver = 0, runtime = 0;
+    cudaError_t e = cudaGetDeviceCount(&n);
+    if (e == cudaSuccess && n > 0) return true;
+    cudaGetLastError();
+    cudaDriverGetVersion(&driver);
+    cudaRuntimeGetVersion(&runtime);
+    std::string r = cudaGetErrorString(e);
+    if (e == cudaSuccess || e == cudaErrorNoDevice) r = "no CUDA device is present";
+    if (e == cudaErrorInsufficientDriver)
+        r = driver == 0 ? "no CUDA driver is installed"
+                        : strfmt("the CUDA driver (%d.%d) is older than this build's runtime (%d.%d)", driver / 1000,
+                                 driver % 1000 / 10, runtime / 1000, runtime % 1000 / 10);
+    if (why) *why = r;
+    return false;
+}
+
 CudaBackend::CudaBackend(Precision precision, int device) : impl_(std::make_unique<Impl>()) {
     impl_->precision = precision;
     impl_->device = device;
-    int n = 0, driver = 0, runtime = 0;
-    cudaError_t e = cudaGetDeviceCount(&n);
-    if (e != cudaSuccess || n == 0) {
-        cudaGetLastError();
-        cudaDriverGetVersion(&driver);
-        cudaRuntimeGetVersion(&runtime);
-        std::string why = cudaGetErrorString(e);
-        if (e == cudaSuccess || e == cudaErrorNoDevice) why = "no CUDA device is present";
-        if (e == cudaErrorInsufficientDriver)
-            why = driver == 0 ? "no CUDA driver is installed"
-                              : strfmt("the CUDA driver (%d.%d) is older than this build's runtime (%d.%d)",
-                                       driver / 1000, driver % 1000 / 10, runtime / 1000, runtime % 1000 / 10);
-        fail_as(ErrorKind::Backend, "CUDA backend unavailable: %s; use the cpu backend", why.c_str());
-    }
+    std::string why;
+    if (!device_present(&why)) fail_as(ErrorKind::Backend, "CUDA backend unavailable: %s; use the cpu backend", why.c_str());
+    int n = 0;
+    DD_CUDA_CHECK(cudaGetDeviceCount(&n));
     if (device < 0 || device >= n)
         fail_as(ErrorKind::Backend, "CUDA backend: device %d does not exist (%d present)", device, n);
     DD_CUDA_CHECK(cudaSetDevice(device));
@@ -267,6 +276,7 @@ void CudaBackend::compute(Graph& g, const ComputeOptions& opt) {
     c.addr = &m.addr;
     c.table_off = &m.table_off;
     c.tables = dtables;
+    c.converted = &m.converted;
 
     stats_.clear();
     stage_stats_.clear();
@@ -342,13 +352,13 @@ void CudaBackend::read(const Tensor* t, void* dst) const {
     DD_CUDA_CHECK(cudaStreamSynchronize(m.stream));
 }
 
-std::unique_ptr<Backend> make_cuda_backend(const std::string& name) {
+std::unique_ptr<Backend> make_cuda_backend(const std::string& name, int device) {
     Precision p = Precision::F32;
     if (name == "cuda" || name == "cuda:f32") p = Precision::F32;
     else if (name == "cuda:bf16") p = Precision::BF16;
     else if (name == "cuda:f16") p = Precision::F16;
     else fail_as(ErrorKind::Backend, "unknown backend '%s' (cuda precisions: cuda, cuda:f32, cuda:bf16, cuda:f16)", name.c_str());
-    return std::make_unique<CudaBackend>(p);
+    return std::make_unique<CudaBackend>(p, device);
 }
 
 } // namespace dd::cuda

@@ -40,7 +40,9 @@ private:
     std::vector<StageStats> stage_stats_;
 };
 
-// "cuda", "cuda:f32", "cuda:bf16", "cuda:f16".
-std::unique_ptr<Backend> make_cuda_backend(const std::string& name);
+// "cuda", "cuda:f32", "cuda:bf16", "cuda:f16" on GPU `device`.
+std::unique_ptr<Backend> make_cuda_backend(const std::string& name, int device = 0);
+// Whether a CUDA device and a recent enough driver are present; else why not.
+bool device_present(std::string* why);
 
 } // namespace dd::cuda

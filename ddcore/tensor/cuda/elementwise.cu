@@ -53,6 +53,29 @@ __global__ void k_binary(DevT a, DevT b, float* y, int op) {
     }
 }
 
+// Packed fast paths (the common case): flat indices, no per-element 64-bit divisions.
+__global__ void k_unary_packed(const float* x, float* y, int64_t n, int op, float s, float b) {
+    for (int64_t i = blockIdx.x * int64_t(blockDim.x) + threadIdx.x; i < n; i += int64_t(gridDim.x) * blockDim.x)
+        y[i] = apply_unary(op, x[i], s, b);
+}
+
+// b packed with the same shape (period 0) or a packed row of `period` values repeated over rows.
+// I: the index type (32-bit where it fits: a 64-bit modulo costs dozens of instructions).
+template <class I>
+__global__ void k_binary_packed(const float* a, const float* b, float* y, I n, I period, int op) {
+    for (I i = blockIdx.x * I(blockDim.x) + threadIdx.x; i < n; i += I(gridDim.x) * blockDim.x) {
+        const float u = a[i], v = b[period ? i % period : i];
+        float r;
+        switch (op) {
+        case int(BinaryOp::Add): r = u + v; break;
+        case int(BinaryOp::Sub): r = u - v; break;
+        case int(BinaryOp::Mul): r = u * v; break;
+        default: r = u / v; break;
+        }
+        y[i] = r;
+    }
+}
+
 struct Shape { int64_t ne[4]; };
 
 // y (h, ...) = silu(x[:h]) · x[h:] along dimension 0.
@@ -72,11 +95,31 @@ unsigned grid_of(int64_t n) { return std::min<unsigned>(grid_for(n, 256), 65536u
 
 void run_unary(Ctx& c, const Tensor* t) {
     const int op = t->op == Op::Affine ? kAffine : t->ip[0];
+    if (t->src[0]->is_contiguous()) {
+        k_unary_packed<<<grid_of(t->nelements()), 256, 0, c.stream>>>(c.f32(t->src[0]), c.f32(t), t->nelements(), op,
+                                                                        t->fp[0], t->fp[1]);
+        DD_CUDA_LAUNCHED();
+        return;
+    }
     k_unary<<<grid_of(t->nelements()), 256, 0, c.stream>>>(c.dev(t->src[0]), c.f32(t), op, t->fp[0], t->fp[1]);
     DD_CUDA_LAUNCHED();
 }
 
 void run_binary(Ctx& c, const Tensor* t) {
+    const Tensor* a = t->src[0];
+    const Tensor* b = t->src[1];
+    const bool same = b->ne[0] == a->ne[0] && b->ne[1] == a->ne[1] && b->ne[2] == a->ne[2] && b->ne[3] == a->ne[3];
+    const bool row = b->ne[0] == a->ne[0] && b->ne[1] == 1 && b->ne[2] == 1 && b->ne[3] == 1;
+    if (a->is_contiguous() && b->is_contiguous() && (same || row)) {
+        const int64_t n = t->nelements(), period = same ? 0 : a->ne[0];
+        if (n < (int64_t(1) << 30))
+            k_binary_packed<int32_t><<<grid_of(n), 256, 0, c.stream>>>(c.f32(a), c.f32(b), c.f32(t), int32_t(n),
+                                                                       int32_t(period), t->ip[0]);
+        else
+            k_binary_packed<int64_t><<<grid_of(n), 256, 0, c.stream>>>(c.f32(a), c.f32(b), c.f32(t), n, period, t->ip[0]);
+        DD_CUDA_LAUNCHED();
+        return;
+    }
     k_binary<<<grid_of(t->nelements()), 256, 0, c.stream>>>(c.dev(t->src[0]), c.dev(t->src[1]), c.f32(t), t->ip[0]);
     DD_CUDA_LAUNCHED();
 }

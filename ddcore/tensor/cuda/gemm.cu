@@ -37,7 +37,7 @@ void run_linear(Ctx& c, const Tensor* t) {
     float* y = c.f32(t);
 
     std::unique_ptr<Scratch> wkeep;
-    const void* W = weight_operand(c, c.ptr(w), w->type, N, K, g, wkeep);
+    const void* W = weight_operand(c, w, N, K, g, wkeep);
 
     // ops.cpp guarantees packed rows at one stride; a degenerate stride (fewer than K floats,
     // e.g. a broadcast row) is packed first, as are 16-bit operands.

@@ -45,9 +45,11 @@ void gemm(Ctx& c, GemmType g, bool trans_a, bool trans_b, int m, int n, int k, c
           long long stride_a, const void* B, int ldb, long long stride_b, float* C, int ldc, long long stride_c,
           int batch);
 
-// Weight rows (rows x k elements of wtype, any DType) as GEMM operand type g: the cached
-// device copy itself when the types agree, else a converted copy in `keep`.
-const void* weight_operand(Ctx& c, const void* w, DType wtype, int64_t rows, int64_t k, GemmType g,
+// Weight w (rows x k elements of any DType) as GEMM operand type g: the device copy itself
+// when the types agree; else, for a model weight, its converted copy, made on first use and
+// kept in the backend's cache (c.converted); for a tensor the graph computes, a converted copy
+// in `keep`.
+const void* weight_operand(Ctx& c, const Tensor* w, int64_t rows, int64_t k, GemmType g,
                            std::unique_ptr<Scratch>& keep);
 // rows x k floats at row stride ld (elements) -> packed rows x k of type g in dst.
 void convert_rows(cudaStream_t s, const float* x, int64_t ld, int64_t rows, int64_t k, GemmType g, void* dst);
