@@ -365,7 +365,7 @@ TEST_CASE("cuda backend: resize bilinear (both conventions) and bicubic scale") 
           1e-6, "resize");
 }
 
-TEST_CASE("cuda backend: chained graph, planner reuse, inputs refreshed between computes") {
+TEST_CASE("cuda backend: chained graph, planner reuse, inputs refreshed between computes and graph replays") {
     if (!have_device()) return;
     Case c;
     Tensor* x = c.input(64, 50, 2);
@@ -379,9 +379,11 @@ TEST_CASE("cuda backend: chained graph, planner reuse, inputs refreshed between 
     Backend* dev = device();
     c.g.output(h);
     auto cpu = make_backend("cpu", 2);
-    for (int round = 0; round < 2; ++round) {
-        if (round == 1) {  // new input values: the device must see them
-            auto v = ddtest::random_floats(size_t(x->nelements()), 99);
+    // Round 0 runs eagerly, round 1 is captured as a CUDA graph, rounds 2-3 replay it: each with
+    // new input values, which the device must see.
+    for (int round = 0; round < 4; ++round) {
+        if (round >= 1) {
+            auto v = ddtest::random_floats(size_t(x->nelements()), 99 + uint32_t(round));
             std::memcpy(x->data, v.data(), v.size() * sizeof(float));
         }
         cpu->compute(c.g);

@@ -3,6 +3,7 @@
 // launch every node on one stream, synchronise once at the end.
 #include "cuda_backend.h"
 
+#include <cstdlib>
 #include <cstring>
 #include <unordered_map>
 
@@ -62,6 +63,8 @@ private:
     size_t size_ = 0;
 };
 
+constexpr size_t kBlasWorkspace = size_t(32) << 20;  // cuBLAS's recommendation for Hopper
+
 size_t align256(size_t n) { return (n + 255) / 256 * 256; }
 
 const char* precision_name(Precision p) {
@@ -80,6 +83,7 @@ struct CudaBackend::Impl {
     int device = 0;
     cudaStream_t stream = nullptr;
     cublasHandle_t blas = nullptr;
+    void* blas_workspace = nullptr;
     DeviceBuffer arena, inputs, tables;
     // Weights by host address; size and a sample of the bytes guard against an address that
     // now holds another tensor (a model freed and another loaded in its place).
@@ -91,12 +95,19 @@ struct CudaBackend::Impl {
     std::vector<size_t> table_off;
     const Graph* graph = nullptr;
     std::vector<cudaEvent_t> events;
+    // CUDA graph of the node loop: captured on the second compute of one launch sequence (the
+    // first fills the converted-weight cache and cuBLAS's workspace), replayed from the third.
+    cudaGraphExec_t exec = nullptr;
+    uint64_t exec_key = 0, last_key = 0;
+    bool graphs_enabled = true;  // DD_CUDA_GRAPHS=0 turns replay off
 
     ~Impl() {
         if (stream) cudaStreamSynchronize(stream);
+        if (exec) cudaGraphExecDestroy(exec);
         for (auto& [host, c] : weights) cudaFree(c.dev);
         for (cudaEvent_t e : events) cudaEventDestroy(e);
         if (blas) cublasDestroy(blas);
+        if (blas_workspace) cudaFree(blas_workspace);
         if (stream) cudaStreamDestroy(stream);
     }
 
@@ -137,7 +148,50 @@ struct CudaBackend::Impl {
     }
 
     void run(const Tensor* t, Ctx& c);
+    void launch_nodes(const MemoryPlan& plan, Ctx& c, const ComputeOptions& opt);
+    uint64_t launch_key(const MemoryPlan& plan) const;
 };
+
+// Everything a captured launch sequence depends on: every node's op, parameters, shapes,
+// strides and device addresses (its own and its sources'), the table offsets and the
+// precision. Equal keys launch identical kernels on identical memory; only buffer contents
+// (inputs, tables) differ, and those are uploaded before the graph runs.
+uint64_t CudaBackend::Impl::launch_key(const MemoryPlan& plan) const {
+    uint64_t h = 1469598103934665603ull ^ uint64_t(precision);
+    auto mix = [&h](const void* p, size_t n) {
+        const auto* b = static_cast<const unsigned char*>(p);
+        for (size_t i = 0; i < n; ++i) {
+            h ^= b[i];
+            h *= 1099511628211ull;
+        }
+    };
+    for (const Tensor* t : plan.order) {
+        const char* a = addr[size_t(t->id)];
+        mix(&t->op, sizeof t->op);
+        mix(&t->type, sizeof t->type);
+        mix(t->ne, sizeof t->ne);
+        mix(t->nb, sizeof t->nb);
+        mix(t->ip, sizeof t->ip);
+        mix(t->fp, sizeof t->fp);
+        mix(&a, sizeof a);
+        mix(&table_off[size_t(t->id)], sizeof(size_t));
+        for (const Tensor* src : t->src) {
+            const char* sa = src ? addr[size_t(src->id)] : nullptr;
+            mix(&sa, sizeof sa);
+        }
+    }
+    return h == 0 ? 1 : h;
+}
+
+void CudaBackend::Impl::launch_nodes(const MemoryPlan& plan, Ctx& c, const ComputeOptions& opt) {
+    const int total = int(plan.order.size());
+    for (int i = 0; i < total; ++i) {
+        const Tensor* t = plan.order[size_t(i)];
+        run(t, c);
+        if (opt.profile) DD_CUDA_CHECK(cudaEventRecord(events[size_t(i) + 1], stream));
+        if (opt.progress && !opt.progress(i + 1, total, t->stage)) fail_as(ErrorKind::Cancelled, "cancelled");
+    }
+}
 
 bool device_present(std::string* why) {
     int n = 0, driver = 0, runtime = 0;
@@ -169,6 +223,10 @@ CudaBackend::CudaBackend(Precision precision, int device) : impl_(std::make_uniq
     DD_CUDA_CHECK(cudaStreamCreateWithFlags(&impl_->stream, cudaStreamNonBlocking));
     DD_CUBLAS_CHECK(cublasCreate(&impl_->blas));
     DD_CUBLAS_CHECK(cublasSetStream(impl_->blas, impl_->stream));
+    // cuBLAS's workspace is ours, so captured GEMMs never allocate (graph capture forbids it).
+    DD_CUDA_CHECK(cudaMalloc(&impl_->blas_workspace, kBlasWorkspace));
+    DD_CUBLAS_CHECK(cublasSetWorkspace(impl_->blas, impl_->blas_workspace, kBlasWorkspace));
+    if (const char* env = std::getenv("DD_CUDA_GRAPHS")) impl_->graphs_enabled = std::strcmp(env, "0") != 0;
     // Plain F32 SGEMM: TF32 would cost the CPU-parity budget (1e-5) by itself.
     DD_CUBLAS_CHECK(cublasSetMathMode(impl_->blas, CUBLAS_DEFAULT_MATH));
     // Keep freed scratch in the pool: ops allocate and drop it at every node.
@@ -290,11 +348,34 @@ void CudaBackend::compute(Graph& g, const ComputeOptions& opt) {
         }
         DD_CUDA_CHECK(cudaEventRecord(m.events[0], m.stream));
     }
-    for (int i = 0; i < total; ++i) {
-        const Tensor* t = plan.order[size_t(i)];
-        m.run(t, c);
-        if (opt.profile) DD_CUDA_CHECK(cudaEventRecord(m.events[size_t(i) + 1], m.stream));
-        if (opt.progress && !opt.progress(i + 1, total, t->stage)) fail_as(ErrorKind::Cancelled, "cancelled");
+    const uint64_t key = opt.profile || !m.graphs_enabled ? 0 : m.launch_key(plan);
+    if (key && key == m.exec_key) {  // the same launches as the captured graph: replay it
+        DD_CUDA_CHECK(cudaGraphLaunch(m.exec, m.stream));
+        if (opt.progress && total && !opt.progress(total, total, plan.order.back()->stage))
+            fail_as(ErrorKind::Cancelled, "cancelled");
+    } else if (key && key == m.last_key) {  // second time: capture, then launch the graph
+        DD_CUDA_CHECK(cudaStreamBeginCapture(m.stream, cudaStreamCaptureModeThreadLocal));
+        cudaGraph_t graph = nullptr;
+        try {
+            m.launch_nodes(plan, c, opt);
+        } catch (...) {
+            cudaStreamEndCapture(m.stream, &graph);
+            if (graph) cudaGraphDestroy(graph);
+            cudaGetLastError();
+            throw;
+        }
+        DD_CUDA_CHECK(cudaStreamEndCapture(m.stream, &graph));
+        if (m.exec) DD_CUDA_CHECK(cudaGraphExecDestroy(m.exec));
+        m.exec = nullptr;
+        m.exec_key = 0;
+        const cudaError_t e = cudaGraphInstantiate(&m.exec, graph, 0);
+        cudaGraphDestroy(graph);
+        if (e != cudaSuccess) cuda_fail(e, "cudaGraphInstantiate", __FILE__, __LINE__);
+        m.exec_key = key;
+        DD_CUDA_CHECK(cudaGraphLaunch(m.exec, m.stream));
+    } else {
+        m.last_key = key;
+        m.launch_nodes(plan, c, opt);
     }
     DD_CUDA_CHECK(cudaStreamSynchronize(m.stream));
     DD_CUDA_CHECK(cudaGetLastError());
