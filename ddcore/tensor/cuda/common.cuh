@@ -1,6 +1,7 @@
 // Pieces every CUDA op file shares: error checks, the device view of a tensor, stream-ordered
 // scratch memory and the per-compute context the node runners receive.
 #pragma once
+#include <cublasLt.h>
 #include <cublas_v2.h>
 #include <cuda_runtime.h>
 
@@ -107,10 +108,45 @@ private:
     size_t bytes_ = 0;
 };
 
+// A cuBLASLt matmul set up for one shape: y = Aᵀ·B + bias, 16-bit A/B, F32 y.
+struct LtPlan {
+    cublasLtMatmulDesc_t op = nullptr;
+    cublasLtMatrixLayout_t a = nullptr, b = nullptr, d = nullptr;
+    cublasLtMatmulAlgo_t algo{};
+    bool usable = false;  // the heuristic found an algorithm
+};
+
+// The cuBLASLt handle, its workspace and the plans by shape (made on first use, kept).
+class LtPlans {
+public:
+    LtPlans(void* workspace, size_t workspace_bytes);
+    ~LtPlans();
+    LtPlans(const LtPlans&) = delete;
+    LtPlans& operator=(const LtPlans&) = delete;
+    LtPlan& plan(cudaDataType_t operand, int m, int n, int k);
+
+    cublasLtHandle_t handle = nullptr;
+    void* workspace;
+    size_t workspace_bytes;
+
+private:
+    struct Key {
+        int type, m, n, k;
+        bool operator==(const Key& o) const { return type == o.type && m == o.m && n == o.n && k == o.k; }
+    };
+    struct KeyHash {
+        size_t operator()(const Key& x) const {
+            return std::hash<int64_t>()((int64_t(x.m) * 1000003 + x.n) * 1000003 + x.k) ^ size_t(x.type);
+        }
+    };
+    std::unordered_map<Key, LtPlan, KeyHash> plans_;
+};
+
 // What the node runners need: the stream, cuBLAS, device addresses and host-built tables.
 struct Ctx {
     cudaStream_t stream = nullptr;
     cublasHandle_t blas = nullptr;
+    LtPlans* lt = nullptr;  // cuBLASLt (16-bit GEMMs with a bias epilogue); null: plain cuBLAS
     Precision precision = Precision::F32;
     const std::vector<char*>* addr = nullptr;   // device address by tensor id
     const std::vector<size_t>* table_off = nullptr;  // by node id: offset into the table blob

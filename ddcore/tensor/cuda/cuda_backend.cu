@@ -83,7 +83,8 @@ struct CudaBackend::Impl {
     int device = 0;
     cudaStream_t stream = nullptr;
     cublasHandle_t blas = nullptr;
-    void* blas_workspace = nullptr;
+    void* blas_workspace = nullptr;  // shared by cuBLAS and cuBLASLt (one stream: never at once)
+    std::unique_ptr<LtPlans> lt;
     DeviceBuffer arena, inputs, tables;
     // Weights by host address; size and a sample of the bytes guard against an address that
     // now holds another tensor (a model freed and another loaded in its place).
@@ -106,6 +107,7 @@ struct CudaBackend::Impl {
         if (exec) cudaGraphExecDestroy(exec);
         for (auto& [host, c] : weights) cudaFree(c.dev);
         for (cudaEvent_t e : events) cudaEventDestroy(e);
+        lt.reset();
         if (blas) cublasDestroy(blas);
         if (blas_workspace) cudaFree(blas_workspace);
         if (stream) cudaStreamDestroy(stream);
@@ -226,6 +228,7 @@ CudaBackend::CudaBackend(Precision precision, int device) : impl_(std::make_uniq
     // cuBLAS's workspace is ours, so captured GEMMs never allocate (graph capture forbids it).
     DD_CUDA_CHECK(cudaMalloc(&impl_->blas_workspace, kBlasWorkspace));
     DD_CUBLAS_CHECK(cublasSetWorkspace(impl_->blas, impl_->blas_workspace, kBlasWorkspace));
+    impl_->lt = std::make_unique<LtPlans>(impl_->blas_workspace, kBlasWorkspace);
     if (const char* env = std::getenv("DD_CUDA_GRAPHS")) impl_->graphs_enabled = std::strcmp(env, "0") != 0;
     // Plain F32 SGEMM: TF32 would cost the CPU-parity budget (1e-5) by itself.
     DD_CUBLAS_CHECK(cublasSetMathMode(impl_->blas, CUBLAS_DEFAULT_MATH));
@@ -330,6 +333,7 @@ void CudaBackend::compute(Graph& g, const ComputeOptions& opt) {
     Ctx c;
     c.stream = m.stream;
     c.blas = m.blas;
+    c.lt = m.lt.get();
     c.precision = m.precision;
     c.addr = &m.addr;
     c.table_off = &m.table_off;

@@ -1,4 +1,4 @@
-// cuBLAS GEMM wrapper and the Linear node: y = x·Wᵀ + b over rows of x, W of any DType.
+// cuBLAS GEMM wrappers and the Linear node: y = x·Wᵀ + b over rows of x, W of any DType.
 // Column-major view: Y (N x M, ld N) = Wᵀ(K x N)ᵀ · X (K x M, ld ldx).
 #include "ops.cuh"
 
@@ -28,6 +28,63 @@ void gemm(Ctx& c, GemmType g, bool trans_a, bool trans_b, int m, int n, int k, c
                                                    CUBLAS_COMPUTE_32F, CUBLAS_GEMM_DEFAULT));
 }
 
+LtPlans::LtPlans(void* ws, size_t ws_bytes) : workspace(ws), workspace_bytes(ws_bytes) {
+    DD_CUBLAS_CHECK(cublasLtCreate(&handle));
+}
+
+LtPlans::~LtPlans() {
+    for (auto& [key, p] : plans_) {
+        cublasLtMatrixLayoutDestroy(p.a);
+        cublasLtMatrixLayoutDestroy(p.b);
+        cublasLtMatrixLayoutDestroy(p.d);
+        cublasLtMatmulDescDestroy(p.op);
+    }
+    if (handle) cublasLtDestroy(handle);
+}
+
+LtPlan& LtPlans::plan(cudaDataType_t operand, int m, int n, int k) {
+    const Key key{int(operand), m, n, k};
+    auto it = plans_.find(key);
+    if (it != plans_.end()) return it->second;
+    LtPlan p;
+    DD_CUBLAS_CHECK(cublasLtMatmulDescCreate(&p.op, CUBLAS_COMPUTE_32F, CUDA_R_32F));
+    const cublasOperation_t ta = CUBLAS_OP_T, tb = CUBLAS_OP_N;
+    DD_CUBLAS_CHECK(cublasLtMatmulDescSetAttribute(p.op, CUBLASLT_MATMUL_DESC_TRANSA, &ta, sizeof ta));
+    DD_CUBLAS_CHECK(cublasLtMatmulDescSetAttribute(p.op, CUBLASLT_MATMUL_DESC_TRANSB, &tb, sizeof tb));
+    const cublasLtEpilogue_t epi = CUBLASLT_EPILOGUE_BIAS;
+    DD_CUBLAS_CHECK(cublasLtMatmulDescSetAttribute(p.op, CUBLASLT_MATMUL_DESC_EPILOGUE, &epi, sizeof epi));
+    const cudaDataType_t bias_type = CUDA_R_32F;
+    DD_CUBLAS_CHECK(cublasLtMatmulDescSetAttribute(p.op, CUBLASLT_MATMUL_DESC_BIAS_DATA_TYPE, &bias_type, sizeof bias_type));
+    DD_CUBLAS_CHECK(cublasLtMatrixLayoutCreate(&p.a, operand, k, m, k));
+    DD_CUBLAS_CHECK(cublasLtMatrixLayoutCreate(&p.b, operand, k, n, k));
+    DD_CUBLAS_CHECK(cublasLtMatrixLayoutCreate(&p.d, CUDA_R_32F, m, n, m));
+    cublasLtMatmulPreference_t pref;
+    DD_CUBLAS_CHECK(cublasLtMatmulPreferenceCreate(&pref));
+    DD_CUBLAS_CHECK(cublasLtMatmulPreferenceSetAttribute(pref, CUBLASLT_MATMUL_PREF_MAX_WORKSPACE_BYTES, &workspace_bytes,
+                                                         sizeof workspace_bytes));
+    cublasLtMatmulHeuristicResult_t result{};
+    int found = 0;
+    const cublasStatus_t st = cublasLtMatmulAlgoGetHeuristic(handle, p.op, p.a, p.b, p.d, p.d, pref, 1, &result, &found);
+    cublasLtMatmulPreferenceDestroy(pref);
+    p.usable = st == CUBLAS_STATUS_SUCCESS && found > 0;
+    p.algo = result.algo;
+    return plans_.emplace(key, p).first->second;
+}
+
+// Y (m x n, ld m, F32) = Aᵀ B + bias[row] with A (k x m) and B (k x n) packed 16-bit columns:
+// the linear layer's y = x·Wᵀ + b in column-major terms (m = out features, n = rows of x).
+// Descriptors and the heuristic's algorithm are kept per shape; false (nothing launched) when
+// cuBLASLt has no algorithm for it, and the caller takes the plain path.
+bool gemm_bias_lt(Ctx& c, GemmType g, int m, int n, int k, const void* A, const void* B, float* Y, const float* bias) {
+    LtPlan& p = c.lt->plan(g == GemmType::BF16 ? CUDA_R_16BF : CUDA_R_16F, m, n, k);
+    if (!p.usable) return false;
+    DD_CUBLAS_CHECK(cublasLtMatmulDescSetAttribute(p.op, CUBLASLT_MATMUL_DESC_BIAS_POINTER, &bias, sizeof bias));
+    const float one = 1.0f, zero = 0.0f;
+    DD_CUBLAS_CHECK(cublasLtMatmul(c.lt->handle, p.op, &one, A, p.a, B, p.b, &zero, Y, p.d, Y, p.d, &p.algo,
+                                   c.lt->workspace, c.lt->workspace_bytes, c.stream));
+    return true;
+}
+
 void run_linear(Ctx& c, const Tensor* t) {
     const Tensor* x = t->src[0];
     const Tensor* w = t->src[1];
@@ -50,6 +107,8 @@ void run_linear(Ctx& c, const Tensor* t) {
         X = xkeep->as<void>();
         ldx = K;
     }
+    // 16-bit operands: cuBLASLt adds the bias in the GEMM's epilogue (one pass over y saved).
+    if (b && g != GemmType::F32 && c.lt && gemm_bias_lt(c, g, int(N), int(M), int(K), W, X, y, c.f32(b))) return;
     gemm(c, g, true, false, int(N), int(M), int(K), W, int(K), 0, X, int(ldx), 0, y, int(N), 0, 1);
     if (b) add_bias(c.stream, y, c.f32(b), M, N, 1);
 }

@@ -45,6 +45,10 @@ void gemm(Ctx& c, GemmType g, bool trans_a, bool trans_b, int m, int n, int k, c
           long long stride_a, const void* B, int ldb, long long stride_b, float* C, int ldc, long long stride_c,
           int batch);
 
+// Y (m x n column-major, ld m, F32) = Aᵀ B + bias (per row of Y) through cuBLASLt, A (k x m)
+// and B (k x n) packed columns of type g (BF16 or F16). False: no algorithm, nothing launched.
+bool gemm_bias_lt(Ctx& c, GemmType g, int m, int n, int k, const void* A, const void* B, float* Y, const float* bias);
+
 // Weight w (rows x k elements of any DType) as GEMM operand type g: the device copy itself
 // when the types agree; else, for a model weight, its converted copy, made on first use and
 // kept in the backend's cache (c.converted); for a tensor the graph computes, a converted copy
