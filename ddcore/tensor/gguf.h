@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "dtype.h"
+#include "mapped_file.h"
 
 namespace dd {
 
@@ -139,7 +140,7 @@ private:
     std::string path_;
     const uint8_t* base_ = nullptr;
     size_t size_ = 0;
-    void* mapping_ = nullptr;  // non-null when we own an mmap of base_/size_
+    MappedFile file_;  // the mapping of open(); empty for open_memory
     uint32_t version_ = 0;
     uint32_t alignment_ = kGgufDefaultAlignment;
     size_t data_offset_ = 0;

@@ -3,13 +3,7 @@
 // produce a dd::Error, never an over-read.
 #include "gguf.h"
 
-#include <fcntl.h>
-#include <sys/mman.h>
-#include <sys/stat.h>
-#include <unistd.h>
-
 #include <algorithm>
-#include <cerrno>
 #include <cinttypes>
 #include <cstring>
 #include <limits>
@@ -165,30 +159,9 @@ constexpr size_t kMinTensorInfoBytes = 8 + 1 + 4 + 8 + 4 + 8;  // 1-byte name, 1
 std::unique_ptr<GgufFile> GgufFile::open(const std::string& path) {
     std::unique_ptr<GgufFile> f(new GgufFile());
     f->path_ = path;
-    int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
-    if (fd < 0) fail("%s: cannot open: %s", path.c_str(), std::strerror(errno));
-    struct stat st;
-    if (fstat(fd, &st) != 0) {
-        int e = errno;
-        ::close(fd);
-        fail("%s: cannot stat: %s", path.c_str(), std::strerror(e));
-    }
-    if (!S_ISREG(st.st_mode)) {
-        ::close(fd);
-        fail("%s: not a regular file", path.c_str());
-    }
-    f->size_ = size_t(st.st_size);
-    if (f->size_ > 0) {
-        void* m = mmap(nullptr, f->size_, PROT_READ, MAP_PRIVATE, fd, 0);
-        if (m == MAP_FAILED) {
-            int e = errno;
-            ::close(fd);
-            fail("%s: cannot map %zu bytes: %s", path.c_str(), f->size_, std::strerror(e));
-        }
-        f->mapping_ = m;
-        f->base_ = static_cast<const uint8_t*>(m);
-    }
-    ::close(fd);  // the mapping keeps the file alive
+    f->file_ = MappedFile(path);
+    f->base_ = f->file_.data();
+    f->size_ = f->file_.size();
     f->parse();
     return f;
 }
@@ -202,9 +175,7 @@ std::unique_ptr<GgufFile> GgufFile::open_memory(const void* data, size_t size, c
     return f;
 }
 
-GgufFile::~GgufFile() {
-    if (mapping_) munmap(mapping_, size_);
-}
+GgufFile::~GgufFile() = default;
 
 // ---- parsing ----------------------------------------------------------------------------
 

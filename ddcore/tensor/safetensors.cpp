@@ -1,13 +1,7 @@
 // Safetensors reader: header parsed with nlohmann-json, data validated against the file.
 #include "safetensors.h"
 
-#include <fcntl.h>
-#include <sys/mman.h>
-#include <sys/stat.h>
-#include <unistd.h>
-
 #include <algorithm>
-#include <cerrno>
 #include <cinttypes>
 #include <cstring>
 #include <nlohmann/json.hpp>
@@ -87,32 +81,11 @@ std::string SafetensorsTensor::shape_str() const { return shape_to_string(shape)
 // ---- opening ----------------------------------------------------------------------------
 
 std::unique_ptr<SafetensorsFile> SafetensorsFile::open(const std::string& path) {
-    int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
-    if (fd < 0) fail("%s: cannot open: %s", path.c_str(), std::strerror(errno));
-    struct stat st;
-    if (fstat(fd, &st) != 0) {
-        int e = errno;
-        ::close(fd);
-        fail("%s: cannot stat: %s", path.c_str(), std::strerror(e));
-    }
-    if (!S_ISREG(st.st_mode)) {
-        ::close(fd);
-        fail("%s: not a regular file", path.c_str());
-    }
     std::unique_ptr<SafetensorsFile> f(new SafetensorsFile());
     f->path_ = path;
-    f->size_ = size_t(st.st_size);
-    if (f->size_ > 0) {
-        void* m = mmap(nullptr, f->size_, PROT_READ, MAP_PRIVATE, fd, 0);
-        if (m == MAP_FAILED) {
-            int e = errno;
-            ::close(fd);
-            fail("%s: cannot map %zu bytes: %s", path.c_str(), f->size_, std::strerror(e));
-        }
-        f->mapping_ = m;
-        f->base_ = static_cast<const uint8_t*>(m);
-    }
-    ::close(fd);
+    f->file_ = MappedFile(path);
+    f->base_ = f->file_.data();
+    f->size_ = f->file_.size();
     f->parse();
     return f;
 }
@@ -126,9 +99,7 @@ std::unique_ptr<SafetensorsFile> SafetensorsFile::open_memory(const void* data, 
     return f;
 }
 
-SafetensorsFile::~SafetensorsFile() {
-    if (mapping_) munmap(mapping_, size_);
-}
+SafetensorsFile::~SafetensorsFile() = default;
 
 // ---- header validation ------------------------------------------------------------------
 

@@ -12,6 +12,8 @@
 #include <string>
 #include <vector>
 
+#include "mapped_file.h"
+
 namespace dd {
 
 enum class StDType { BOOL, U8, I8, U16, I16, F16, BF16, U32, I32, F32, U64, I64, F64 };
@@ -63,7 +65,7 @@ private:
     std::string path_;
     const uint8_t* base_ = nullptr;
     size_t size_ = 0;
-    void* mapping_ = nullptr;
+    MappedFile file_;  // the mapping of open(); empty for open_memory
     std::vector<SafetensorsTensor> tensors_;
     std::map<std::string, size_t> index_;
     std::map<std::string, std::string> metadata_;
