@@ -46,16 +46,22 @@ __device__ __forceinline__ float dev_ld(const DevT& t, int64_t i0, int64_t i1, i
     return *reinterpret_cast<const float*>(t.p + dev_off(t, i0, i1, i2, i3));
 }
 
-// Splits a flat index of a packed (n0, n1, n2, *) shape into its four coordinates.
-__device__ __forceinline__ void unravel(int64_t i, const int64_t ne[4], int64_t& i0, int64_t& i1, int64_t& i2,
-                                        int64_t& i3) {
-    i0 = i % ne[0];
-    i /= ne[0];
-    i1 = i % ne[1];
-    i /= ne[1];
-    i2 = i % ne[2];
-    i3 = i / ne[2];
+// Splits a flat index of a packed (n0, n1, n2, *) shape into its four coordinates. I is the
+// index type of the division: the elementwise kernels run with uint32_t whenever the tensor has
+// fewer than 2^31 elements (a 64-bit division costs several times a 32-bit one).
+template <class I>
+__device__ __forceinline__ void unravel(I i, const int64_t ne[4], int64_t& i0, int64_t& i1, int64_t& i2, int64_t& i3) {
+    const I n0 = I(ne[0]), n1 = I(ne[1]), n2 = I(ne[2]);
+    i0 = int64_t(i % n0);
+    i /= n0;
+    i1 = int64_t(i % n1);
+    i /= n1;
+    i2 = int64_t(i % n2);
+    i3 = int64_t(i / n2);
 }
+
+// Whether flat indices of n elements fit the 32-bit kernels.
+inline bool fits_u32(int64_t n) { return n < (int64_t(1) << 31); }
 
 inline unsigned grid_for(int64_t n, int block) {
     const int64_t g = (n + block - 1) / block;

@@ -25,18 +25,20 @@ __device__ __forceinline__ float apply_unary(int op, float v, float s, float b) 
     }
 }
 
+template <class I>
 __global__ void k_unary(DevT x, float* y, int op, float s, float b) {
-    const int64_t n = x.ne[0] * x.ne[1] * x.ne[2] * x.ne[3];
-    for (int64_t i = blockIdx.x * int64_t(blockDim.x) + threadIdx.x; i < n; i += int64_t(gridDim.x) * blockDim.x) {
+    const I n = I(x.ne[0] * x.ne[1] * x.ne[2] * x.ne[3]);
+    for (I i = blockIdx.x * I(blockDim.x) + threadIdx.x; i < n; i += I(gridDim.x) * blockDim.x) {
         int64_t i0, i1, i2, i3;
         unravel(i, x.ne, i0, i1, i2, i3);
         y[i] = apply_unary(op, dev_ld(x, i0, i1, i2, i3), s, b);
     }
 }
 
+template <class I>
 __global__ void k_binary(DevT a, DevT b, float* y, int op) {
-    const int64_t n = a.ne[0] * a.ne[1] * a.ne[2] * a.ne[3];
-    for (int64_t i = blockIdx.x * int64_t(blockDim.x) + threadIdx.x; i < n; i += int64_t(gridDim.x) * blockDim.x) {
+    const I n = I(a.ne[0] * a.ne[1] * a.ne[2] * a.ne[3]);
+    for (I i = blockIdx.x * I(blockDim.x) + threadIdx.x; i < n; i += I(gridDim.x) * blockDim.x) {
         int64_t i0, i1, i2, i3;
         unravel(i, a.ne, i0, i1, i2, i3);
         const float u = dev_ld(a, i0, i1, i2, i3);
@@ -79,9 +81,11 @@ __global__ void k_binary_packed(const float* a, const float* b, float* y, I n, I
 struct Shape { int64_t ne[4]; };
 
 // y (h, ...) = silu(x[:h]) · x[h:] along dimension 0.
+template <class I>
 __global__ void k_swiglu(DevT x, Shape out, float* y) {
-    const int64_t h = out.ne[0], n = out.ne[0] * out.ne[1] * out.ne[2] * out.ne[3];
-    for (int64_t i = blockIdx.x * int64_t(blockDim.x) + threadIdx.x; i < n; i += int64_t(gridDim.x) * blockDim.x) {
+    const int64_t h = out.ne[0];
+    const I n = I(out.ne[0] * out.ne[1] * out.ne[2] * out.ne[3]);
+    for (I i = blockIdx.x * I(blockDim.x) + threadIdx.x; i < n; i += I(gridDim.x) * blockDim.x) {
         int64_t i0, i1, i2, i3;
         unravel(i, out.ne, i0, i1, i2, i3);
         const float g = dev_ld(x, i0, i1, i2, i3);
@@ -101,7 +105,10 @@ void run_unary(Ctx& c, const Tensor* t) {
         DD_CUDA_LAUNCHED();
         return;
     }
-    k_unary<<<grid_of(t->nelements()), 256, 0, c.stream>>>(c.dev(t->src[0]), c.f32(t), op, t->fp[0], t->fp[1]);
+    if (fits_u32(t->nelements()))
+        k_unary<uint32_t><<<grid_of(t->nelements()), 256, 0, c.stream>>>(c.dev(t->src[0]), c.f32(t), op, t->fp[0], t->fp[1]);
+    else
+        k_unary<int64_t><<<grid_of(t->nelements()), 256, 0, c.stream>>>(c.dev(t->src[0]), c.f32(t), op, t->fp[0], t->fp[1]);
     DD_CUDA_LAUNCHED();
 }
 
@@ -112,22 +119,28 @@ void run_binary(Ctx& c, const Tensor* t) {
     const bool row = b->ne[0] == a->ne[0] && b->ne[1] == 1 && b->ne[2] == 1 && b->ne[3] == 1;
     if (a->is_contiguous() && b->is_contiguous() && (same || row)) {
         const int64_t n = t->nelements(), period = same ? 0 : a->ne[0];
-        if (n < (int64_t(1) << 30))
-            k_binary_packed<int32_t><<<grid_of(n), 256, 0, c.stream>>>(c.f32(a), c.f32(b), c.f32(t), int32_t(n),
-                                                                       int32_t(period), t->ip[0]);
+        if (fits_u32(n))
+            k_binary_packed<uint32_t><<<grid_of(n), 256, 0, c.stream>>>(c.f32(a), c.f32(b), c.f32(t), uint32_t(n),
+                                                                        uint32_t(period), t->ip[0]);
         else
             k_binary_packed<int64_t><<<grid_of(n), 256, 0, c.stream>>>(c.f32(a), c.f32(b), c.f32(t), n, period, t->ip[0]);
         DD_CUDA_LAUNCHED();
         return;
     }
-    k_binary<<<grid_of(t->nelements()), 256, 0, c.stream>>>(c.dev(t->src[0]), c.dev(t->src[1]), c.f32(t), t->ip[0]);
+    if (fits_u32(t->nelements()))
+        k_binary<uint32_t><<<grid_of(t->nelements()), 256, 0, c.stream>>>(c.dev(a), c.dev(b), c.f32(t), t->ip[0]);
+    else
+        k_binary<int64_t><<<grid_of(t->nelements()), 256, 0, c.stream>>>(c.dev(a), c.dev(b), c.f32(t), t->ip[0]);
     DD_CUDA_LAUNCHED();
 }
 
 void run_swiglu(Ctx& c, const Tensor* t) {
     Shape out;
     for (int i = 0; i < 4; ++i) out.ne[i] = t->ne[i];
-    k_swiglu<<<grid_of(t->nelements()), 256, 0, c.stream>>>(c.dev(t->src[0]), out, c.f32(t));
+    if (fits_u32(t->nelements()))
+        k_swiglu<uint32_t><<<grid_of(t->nelements()), 256, 0, c.stream>>>(c.dev(t->src[0]), out, c.f32(t));
+    else
+        k_swiglu<int64_t><<<grid_of(t->nelements()), 256, 0, c.stream>>>(c.dev(t->src[0]), out, c.f32(t));
     DD_CUDA_LAUNCHED();
 }
 

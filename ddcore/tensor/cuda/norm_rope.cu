@@ -40,14 +40,15 @@ __global__ void k_layer_norm(DevT x, const float* w, const float* b, float eps, 
 }
 
 // tables: q frequencies (padded to a multiple of 4 floats), then (y, x) int32 per token.
+template <class I>  // index type: uint32_t when the tensor fits (cheaper divisions)
 __global__ void k_rope2d(DevT x, const float* freq, const int32_t* pos, float* y) {
-    const int64_t D = x.ne[0], half = D / 2, q = D / 4;
-    const int64_t n = x.ne[1] * x.ne[2] * x.ne[3] * half;
-    for (int64_t i = blockIdx.x * int64_t(blockDim.x) + threadIdx.x; i < n; i += int64_t(gridDim.x) * blockDim.x) {
-        const int64_t jj = i % half, r = i / half, part = jj / q, j = jj % q;
-        const int64_t i1 = r % x.ne[1], i2 = (r / x.ne[1]) % x.ne[2], i3 = r / (x.ne[1] * x.ne[2]);
+    const I D = I(x.ne[0]), half = D / 2, q = D / 4, n1 = I(x.ne[1]), n2 = I(x.ne[2]);
+    const I n = I(x.ne[1] * x.ne[2] * x.ne[3]) * half;
+    for (I i = blockIdx.x * I(blockDim.x) + threadIdx.x; i < n; i += I(gridDim.x) * blockDim.x) {
+        const I jj = i % half, r = i / half, part = jj / q, j = jj % q;
+        const int64_t i1 = r % n1, i2 = (r / n1) % n2, i3 = r / (n1 * n2);
         const float* s = reinterpret_cast<const float*>(x.p + i1 * x.nb[1] + i2 * x.nb[2] + i3 * x.nb[3]) + part * half;
-        float* o = y + r * D + part * half;
+        float* o = y + int64_t(r) * D + part * half;
         const float ang = __fmul_rn(float(pos[2 * i2 + part]), freq[j]);
         const float c = cosf(ang), sn = sinf(ang);
         const float a = s[j], b = s[j + q];
@@ -83,8 +84,9 @@ void run_rope2d(Ctx& c, const Tensor* t) {
     const float* freq = static_cast<const float*>(c.table(t));
     const int32_t* pos = reinterpret_cast<const int32_t*>(freq + (q + 3) / 4 * 4);
     const int64_t n = t->nrows() * (t->ne[0] / 2);
-    k_rope2d<<<std::min<unsigned>(grid_for(n, 256), 65536u * 8), 256, 0, c.stream>>>(c.dev(t->src[0]), freq, pos,
-                                                                                     c.f32(t));
+    const unsigned grid = std::min<unsigned>(grid_for(n, 256), 65536u * 8);
+    if (fits_u32(t->nelements())) k_rope2d<uint32_t><<<grid, 256, 0, c.stream>>>(c.dev(t->src[0]), freq, pos, c.f32(t));
+    else k_rope2d<int64_t><<<grid, 256, 0, c.stream>>>(c.dev(t->src[0]), freq, pos, c.f32(t));
     DD_CUDA_LAUNCHED();
 }
 
