@@ -30,6 +30,16 @@ void matmul(int64_t M, int64_t N, int64_t K,
             const float* bias,
             float* y, int64_t ldy);
 
+// Quantized weights (Q4_0 ... Q6_K) take one of two paths: dequantized to f32 while packing
+// (the f32 GEMM), or the int8 GEMM (activations quantized on the fly to 8-bit blocks of 32,
+// integer dot products; see tensor/cpu/qgemm.h). Auto picks int8 where it is measured faster
+// (docs/quantization.md, Kernels); tests and benchmarks may force either.
+enum class WeightPath { Auto, Int8, Dequant };
+void set_weight_path(WeightPath p);
+WeightPath weight_path();
+// True if matmul with M rows of weights of type t runs the int8 GEMM now.
+bool int8_matmul_used(DType t, int64_t M);
+
 // ---- convolutions (NCHW, float activations, zero padding, groups 1, dilation 1) -----------
 struct Conv2dShape {
     int64_t batch, cin, h, w;      // input

@@ -10,6 +10,7 @@
 #include "../quant.h"
 #include "gemm.h"
 #include "kernels.h"
+#include "qgemm.h"
 
 namespace dd::cpu {
 namespace {
@@ -92,6 +93,7 @@ void matmul(int64_t M, int64_t N, int64_t K, const float* x, int64_t ldx, const 
 
     const gemm::Kernel kern = gemm::active_kernel(K, wtype);
     const gemm::RowSource wsrc{w, dtype_row_bytes(wtype, K), wtype};
+    if (int8_matmul_used(wtype, M)) return qgemm::matmul(M, N, K, x, ldx, w, wtype, bias, y, ldy);
     if (M < kFewRows) return few_rows(kern, M, N, K, x, ldx, wsrc, bias, y, ldy);
 
     const int nth = std::max(1, threads());
