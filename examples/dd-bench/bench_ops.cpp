@@ -60,14 +60,18 @@ double peak_gflops_per_core(cpu::Isa isa) {
     return 2.0 * lanes * 2.0 * cpu_mhz() / 1000.0;
 }
 
-struct Row { std::string kernel, shape, type; int threads; double seconds, gflop; };
+struct Row { std::string kernel, shape, type, path; int threads; double seconds, gflop; };
 
 } // namespace
 
 int bench_ops(const std::vector<std::string>& args) {
     std::vector<int> thread_counts = {1, int(std::thread::hardware_concurrency())};
-    std::vector<std::string> types = {"f32", "f16", "bf16", "q8_0", "q4_0"};
-    bool full = false;
+    std::vector<std::string> types = {"f32", "f16", "bf16", "q8_0", "q4_0", "q4_1", "q5_0",
+                                      "q5_1", "q4_k", "q5_k", "q6_k"};
+    // Quantized weights: the int8 GEMM and dequantize-to-f32, side by side (what the Auto rule
+    // in tensor/cpu/qgemm.cpp is based on); "auto" runs whichever the rule picks.
+    std::vector<std::string> paths = {"int8", "dequant"};
+    bool full = false, only_matmul = false;
     int reps = 3;
     for (size_t i = 0; i < args.size(); ++i) {
         const std::string& a = args[i];
@@ -80,6 +84,13 @@ int bench_ops(const std::vector<std::string>& args) {
             for (auto& t : split(value())) thread_counts.push_back(std::atoi(t.c_str()));
         } else if (a == "--types") {
             types = split(value());
+        } else if (a == "--paths") {
+            paths = split(value());
+            for (const std::string& p : paths)
+                if (p != "int8" && p != "dequant" && p != "auto")
+                    fail("unknown --paths entry '%s' (int8, dequant, auto)", p.c_str());
+        } else if (a == "--matmul-only") {
+            only_matmul = true;
         } else if (a == "--isa") {
             const std::string name = value();
             bool ok = false;
@@ -99,23 +110,36 @@ int bench_ops(const std::vector<std::string>& args) {
                 cpu_mhz(), peak_gflops_per_core(isa), full ? "" : " (reduced shapes; --full for the real ones)");
     std::vector<Row> rows;
 
-    // ViT-G qkv projection: M tokens × K 1536 → N 4608.
-    const int64_t M = full ? 17304 : 2048, K = 1536, N = 4608;
-    const auto x = randn(size_t(M * K), 1);
-    const auto wf = randn(size_t(N * K), 2);
-    std::vector<float> y(size_t(M * N));
-    for (const std::string& tname : types) {
-        DType t;
-        if (!dtype_from_name(tname, &t)) fail("unknown type '%s'", tname.c_str());
-        std::vector<unsigned char> w(dtype_row_bytes(t, K) * size_t(N));
-        for (int64_t r = 0; r < N; ++r) quantize_row(t, &wf[size_t(r * K)], &w[size_t(r) * dtype_row_bytes(t, K)], K);
-        for (int th : thread_counts) {
-            cpu::set_threads(th);
-            double s = best_time(reps, [&] { cpu::matmul(M, N, K, x.data(), K, w.data(), t, nullptr, y.data(), N); });
-            rows.push_back({"matmul", strfmt("%lldx%lldx%lld", (long long)M, (long long)K, (long long)N), tname, th, s,
-                            2.0 * M * N * K * 1e-9});
+    // The ViT-G linear shapes: qkv (K 1536 -> N 4608) and SwiGLU w3 (K 4096 -> N 1536), over
+    // M tokens (17 304 for one clip).
+    const int64_t M = full ? 17304 : 2048;
+    const int64_t shapes[][2] = {{1536, 4608}, {4096, 1536}};
+    const auto x = randn(size_t(M) * 4096, 1);
+    std::vector<float> y(size_t(M) * 4608);
+    for (const auto& kn : shapes) {
+        const int64_t K = kn[0], N = kn[1];
+        const auto wf = randn(size_t(N * K), 2);
+        for (const std::string& tname : types) {
+            DType t;
+            if (!dtype_from_name(tname, &t)) fail("unknown type '%s'", tname.c_str());
+            const bool quant = dtype_traits(t).quantized;
+            std::vector<unsigned char> w(dtype_row_bytes(t, K) * size_t(N));
+            for (int64_t r = 0; r < N; ++r) quantize_row(t, &wf[size_t(r * K)], &w[size_t(r) * dtype_row_bytes(t, K)], K);
+            for (const std::string& path : quant ? paths : std::vector<std::string>{"f32"}) {
+                cpu::set_weight_path(path == "int8" ? cpu::WeightPath::Int8
+                                     : path == "dequant" ? cpu::WeightPath::Dequant : cpu::WeightPath::Auto);
+                const std::string shown = path == "auto" ? (cpu::int8_matmul_used(t, M) ? "auto: int8" : "auto: dequant") : path;
+                for (int th : thread_counts) {
+                    cpu::set_threads(th);
+                    double s = best_time(reps, [&] { cpu::matmul(M, N, K, x.data(), K, w.data(), t, nullptr, y.data(), N); });
+                    rows.push_back({"matmul", strfmt("%lldx%lldx%lld", (long long)M, (long long)K, (long long)N), tname,
+                                    shown, th, s, 2.0 * M * N * K * 1e-9});
+                }
+            }
+            cpu::set_weight_path(cpu::WeightPath::Auto);
         }
     }
+    if (!only_matmul) {
     // Convolutions: DPT output_conv2 (3×3, 128→32 at 280×504) and the ViT-G patch embed.
     struct ConvCase { const char* name; cpu::Conv2dShape s; };
     const ConvCase convs[] = {
@@ -130,7 +154,7 @@ int bench_ops(const std::vector<std::string>& args) {
         for (int th : thread_counts) {
             cpu::set_threads(th);
             double s = best_time(reps, [&] { cpu::conv2d(c.s, in.data(), wt.data(), DType::F32, nullptr, out.data()); });
-            rows.push_back({"conv2d", c.name, "f32", th, s, gflop});
+            rows.push_back({"conv2d", c.name, "f32", "f32", th, s, gflop});
         }
     }
     // Attention: global (all 24 images) and local (one image) sequences, head dim 64.
@@ -164,15 +188,16 @@ int bench_ops(const std::vector<std::string>& args) {
             double s = best_time(reps, [&] { cpu::attention(a); });
             rows.push_back({"attention", strfmt("%s B%lld H%lld L%lld d64", c.name, (long long)c.batch,
                                                 (long long)c.heads, (long long)c.L),
-                            "f32", th, s, gflop});
+                            "f32", "f32", th, s, gflop});
         }
     }
+    } // !only_matmul
     const double peak = peak_gflops_per_core(isa);
-    std::printf("\n| kernel | shape | weights | threads | ms | GFLOP/s | %% of est. peak |\n|---|---|---|---:|---:|---:|---:|\n");
+    std::printf("\n| kernel | shape | weights | path | threads | ms | GFLOP/s | %% of est. f32 peak |\n|---|---|---|---|---:|---:|---:|---:|\n");
     for (const Row& r : rows) {
         const double gfs = r.gflop / r.seconds;
-        std::printf("| %s | %s | %s | %d | %.2f | %.1f | %.0f%% |\n", r.kernel.c_str(), r.shape.c_str(), r.type.c_str(),
-                    r.threads, r.seconds * 1e3, gfs, peak > 0 ? 100.0 * gfs / (peak * r.threads) : 0.0);
+        std::printf("| %s | %s | %s | %s | %d | %.2f | %.1f | %.0f%% |\n", r.kernel.c_str(), r.shape.c_str(), r.type.c_str(),
+                    r.path.c_str(), r.threads, r.seconds * 1e3, gfs, peak > 0 ? 100.0 * gfs / (peak * r.threads) : 0.0);
     }
     return 0;
 }
