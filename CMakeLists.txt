@@ -64,6 +64,14 @@ foreach(src ${DD_CORE_SOURCES})
   endif()
 endforeach()
 
+# The K-quant dequantizers, scalar and SIMD, must round alike (byte-exact tests): no fused
+# multiply-subtract on either side, whatever the target's FMA.
+foreach(src ${DD_CORE_BUILD_SOURCES})
+  if(src MATCHES "/(quant_k|dequant_k_[a-z0-9]+)\\.cpp$")
+    set_property(SOURCE ${src} APPEND PROPERTY COMPILE_OPTIONS -ffp-contract=off)
+  endif()
+endforeach()
+
 # Compiled once; linked into the static library (tools, tests) and the shared library (C API
 # users). Everything is hidden except what dd.h marks DD_API, and the shared library's version
 # script exports nothing but dd_* on top of that.

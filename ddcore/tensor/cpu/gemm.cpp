@@ -13,6 +13,7 @@
 
 #include "../error.h"
 #include "../quant.h"
+#include "dequant_k.h"
 #include "kernels.h"
 
 namespace dd::cpu::gemm {
@@ -65,7 +66,7 @@ void pack_panel(const RowSource& src, int64_t r0, int rows, int width, int64_t k
         if (src.type == DType::F32) {
             row[r] = reinterpret_cast<const float*>(s);
         } else {
-            dequantize_row(src.type, s, scratch + r * kc, kc);
+            dequantize_row_simd(src.type, s, scratch + r * kc, kc);
             row[r] = scratch + r * kc;
         }
     }

@@ -9,6 +9,7 @@
 #include "../error.h"
 #include "../quant.h"
 #include "gemm.h"
+#include "dequant_k.h"
 #include "kernels.h"
 #include "qgemm.h"
 
@@ -75,7 +76,7 @@ void few_rows(const gemm::Kernel& kern, int64_t M, int64_t N, int64_t K, const f
         const float* wr = reinterpret_cast<const float*>(src);
         if (w.type != DType::F32) {
             float* buf = rows + size_t(omp_get_thread_num()) * size_t(K);
-            dequantize_row(w.type, src, buf, K);
+            dequantize_row_simd(w.type, src, buf, K);
             wr = buf;
         }
         for (int64_t m = 0; m < M; ++m)
