@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstring>
 #include <random>
+#include <string>
 #include <vector>
 
 #include "kernel_test_util.h"
@@ -50,7 +51,7 @@ void check_type(DType t, std::mt19937& rng) {
     int64_t bad = 0, first = -1;
     for (int64_t i = 0; i < n; ++i)
         if (!same(got[size_t(i)], want[size_t(i)]) && bad++ == 0) first = i;
-    CHECK_MESSAGE(bad == 0, dtype_name(t) << " isa " << cpu::isa_name(cpu::active_isa()) << ": " << bad
+    CHECK_MESSAGE(bad == 0, std::string(dtype_name(t)) << " isa " << std::string(cpu::isa_name(cpu::active_isa())) << ": " << bad
                                           << " values differ, first at " << first << " ("
                                           << (first >= 0 ? got[size_t(first)] : 0) << " vs "
                                           << (first >= 0 ? want[size_t(first)] : 0) << ")");
@@ -77,6 +78,6 @@ TEST_CASE("dequantize_row_simd passes other types to the scalar converters") {
         std::vector<float> a(256), b(256);
         dequantize_row(t, q.data(), a.data(), 256);
         cpu::dequantize_row_simd(t, q.data(), b.data(), 256);
-        CHECK_MESSAGE(std::memcmp(a.data(), b.data(), sizeof(float) * 256) == 0, dtype_name(t));
+        CHECK_MESSAGE(std::memcmp(a.data(), b.data(), sizeof(float) * 256) == 0, std::string(dtype_name(t)));
     }
 }

@@ -15,6 +15,14 @@ using namespace dd;
 
 namespace {
 
+// These tests hold the dequantize-then-f32 path to f32 accuracy; the int8 GEMM, which the Auto
+// rule picks for block types (and which moves results by the activations' quantization), has
+// its own tests with its own tolerances (test_matmul_int8.cpp).
+const struct ForceDequantPath {
+    ForceDequantPath() { cpu::set_weight_path(cpu::WeightPath::Dequant); }
+} kForceDequantPath;
+
+
 struct Shape {
     int64_t M, N, K, ldx_extra, ldy_extra;
     bool bias;

@@ -166,6 +166,6 @@ TEST_CASE("int8 matmul: the Auto path matches the forced one where it is chosen"
         cpu::matmul(M, N, K, x.data(), K, w.bytes.data(), t, nullptr, ya.data(), N);
         cpu::set_weight_path(int8 ? cpu::WeightPath::Int8 : cpu::WeightPath::Dequant);
         cpu::matmul(M, N, K, x.data(), K, w.bytes.data(), t, nullptr, yi.data(), N);
-        CHECK_MESSAGE(ya == yi, dtype_name(t));
+        CHECK_MESSAGE(ya == yi, std::string(dtype_name(t)));
     }
 }

@@ -17,6 +17,14 @@ using namespace dd;
 
 namespace {
 
+// These tests hold the dequantize-then-f32 path to f32 accuracy; the int8 GEMM, which the Auto
+// rule picks for block types (and which moves results by the activations' quantization), has
+// its own tests with its own tolerances (test_matmul_int8.cpp).
+const struct ForceDequantPath {
+    ForceDequantPath() { cpu::set_weight_path(cpu::WeightPath::Dequant); }
+} kForceDequantPath;
+
+
 const DType kKTypes[] = {DType::Q4_K, DType::Q5_K, DType::Q6_K};
 
 // Error allowed against the double-precision product of the dequantized weights, relative to
