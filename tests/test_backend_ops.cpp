@@ -25,6 +25,13 @@ using namespace dd;
 
 namespace {
 
+// The CUDA backend dequantizes block weights; its results are held to the CPU's dequantize-then-
+// f32 path, not to the CPU int8 GEMM (whose activation rounding test_matmul_int8.cpp covers).
+const struct ForceDequantPath {
+    ForceDequantPath() { dd::cpu::set_weight_path(dd::cpu::WeightPath::Dequant); }
+} kForceDequantPath;
+
+
 // One backend per name for the whole run (weights stay cached between cases, as in real use);
 // nullptr when this build or machine has no CUDA, with the reason in why().
 Backend* device(const std::string& name = "cuda") {

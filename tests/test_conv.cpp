@@ -14,6 +14,13 @@ using namespace dd;
 
 namespace {
 
+// The quantized-weight cases hold the dequantize-then-f32 path to f32 accuracy (conv_transpose
+// runs through cpu::matmul); the int8 GEMM has its own tests (test_matmul_int8.cpp).
+const struct ForceDequantPath {
+    ForceDequantPath() { dd::cpu::set_weight_path(dd::cpu::WeightPath::Dequant); }
+} kForceDequantPath;
+
+
 constexpr float kSentinel = -777.0f;
 constexpr size_t kTail = 37;  // sentinel floats after the output, to catch stray writes
 
