@@ -43,11 +43,12 @@ Kernel active_kernel() {
 } // namespace
 
 // Where the int8 path is measured faster than dequantize-to-f32 (docs/quantization.md, Kernels):
-// every block type on the SIMD paths; the scalar int8 kernel is a reference only.
+// every block type on AVX2. Not yet on AVX-512 (its f32 GEMM is twice as wide as the AVX2 int8
+// kernel it would run) or NEON: unmeasured there, so the f32 path stays. Scalar: reference only.
 bool faster_than_f32(Isa isa, DType t) {
     Format f;
     if (!has_format(t, &f)) return false;
-    return isa != Isa::Scalar;
+    return isa == Isa::Avx2;
 }
 
 } // namespace qgemm
