@@ -9,7 +9,9 @@
 #include "../error.h"
 #include "../quant.h"
 #include "gemm.h"
+#include "dequant_k.h"
 #include "kernels.h"
+#include "qgemm.h"
 
 namespace dd::cpu {
 namespace {
@@ -74,7 +76,7 @@ void few_rows(const gemm::Kernel& kern, int64_t M, int64_t N, int64_t K, const f
         const float* wr = reinterpret_cast<const float*>(src);
         if (w.type != DType::F32) {
             float* buf = rows + size_t(omp_get_thread_num()) * size_t(K);
-            dequantize_row(w.type, src, buf, K);
+            dequantize_row_simd(w.type, src, buf, K);
             wr = buf;
         }
         for (int64_t m = 0; m < M; ++m)
@@ -92,6 +94,7 @@ void matmul(int64_t M, int64_t N, int64_t K, const float* x, int64_t ldx, const 
 
     const gemm::Kernel kern = gemm::active_kernel(K, wtype);
     const gemm::RowSource wsrc{w, dtype_row_bytes(wtype, K), wtype};
+    if (int8_matmul_used(wtype, M)) return qgemm::matmul(M, N, K, x, ldx, w, wtype, bias, y, ldy);
     if (M < kFewRows) return few_rows(kern, M, N, K, x, ldx, wsrc, bias, y, ldy);
 
     const int nth = std::max(1, threads());
