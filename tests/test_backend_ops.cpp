@@ -31,7 +31,6 @@ const struct ForceDequantPath {
     ForceDequantPath() { dd::cpu::set_weight_path(dd::cpu::WeightPath::Dequant); }
 } kForceDequantPath;
 
-
 // One backend per name for the whole run (weights stay cached between cases, as in real use);
 // nullptr when this build or machine has no CUDA, with the reason in why().
 Backend* device(const std::string& name = "cuda") {
