@@ -1,5 +1,6 @@
 #include "bench_ops.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -67,6 +68,7 @@ struct Row { std::string kernel, shape, type; int threads; double seconds, gflop
 int bench_ops(const std::vector<std::string>& args) {
     std::vector<int> thread_counts = {1, int(std::thread::hardware_concurrency())};
     std::vector<std::string> types = {"f32", "f16", "bf16", "q8_0", "q4_0"};
+    std::vector<std::string> kernels = {"matmul", "conv", "attention"};
     bool full = false;
     int reps = 3;
     for (size_t i = 0; i < args.size(); ++i) {
@@ -86,6 +88,8 @@ int bench_ops(const std::vector<std::string>& args) {
             for (cpu::Isa isa : {cpu::Isa::Scalar, cpu::Isa::Avx2, cpu::Isa::Avx512, cpu::Isa::Neon})
                 if (name == cpu::isa_name(isa)) { cpu::set_isa(isa); ok = true; }
             if (!ok) fail("unknown --isa '%s' (scalar, avx2, avx512, neon)", name.c_str());
+        } else if (a == "--kernels") {
+            kernels = split(value());
         } else if (a == "--full") {
             full = true;
         } else if (a == "--reps") {
@@ -98,13 +102,14 @@ int bench_ops(const std::vector<std::string>& args) {
     std::printf("dd-bench ops: isa %s, %.0f MHz nominal, est. f32 peak %.1f GFLOP/s per core%s\n", cpu::isa_name(isa),
                 cpu_mhz(), peak_gflops_per_core(isa), full ? "" : " (reduced shapes; --full for the real ones)");
     std::vector<Row> rows;
+    auto wanted = [&](const char* k) { return std::find(kernels.begin(), kernels.end(), k) != kernels.end(); };
 
     // ViT-G qkv projection: M tokens × K 1536 → N 4608.
     const int64_t M = full ? 17304 : 2048, K = 1536, N = 4608;
     const auto x = randn(size_t(M * K), 1);
     const auto wf = randn(size_t(N * K), 2);
     std::vector<float> y(size_t(M * N));
-    for (const std::string& tname : types) {
+    for (const std::string& tname : wanted("matmul") ? types : std::vector<std::string>{}) {
         DType t;
         if (!dtype_from_name(tname, &t)) fail("unknown type '%s'", tname.c_str());
         std::vector<unsigned char> w(dtype_row_bytes(t, K) * size_t(N));
@@ -116,21 +121,57 @@ int bench_ops(const std::vector<std::string>& args) {
                             2.0 * M * N * K * 1e-9});
         }
     }
-    // Convolutions: DPT output_conv2 (3×3, 128→32 at 280×504) and the ViT-G patch embed.
+    // Convolutions at the model's shapes, one image (the model runs 24 per clip, ops.md §2).
     struct ConvCase { const char* name; cpu::Conv2dShape s; };
     const ConvCase convs[] = {
-        {"conv3x3 128->32 280x504", {1, 128, 280, 504, 32, 3, 3, 1, 1, 1, 1}},
-        {"conv14x14/14 3->1536 280x504", {1, 3, 280, 504, 1536, 14, 14, 14, 14, 0, 0}},
+        {"3x3 8->64 280x504 (depth encoder)", {1, 8, 280, 504, 64, 3, 3, 1, 1, 1, 1}},
+        {"3x3 64->128 280x504 (depth encoder)", {1, 64, 280, 504, 128, 3, 3, 1, 1, 1, 1}},
+        {"3x3 128->256 280x504 (depth encoder)", {1, 128, 280, 504, 256, 3, 3, 1, 1, 1, 1}},
+        {"14x14/14 256->1536 280x504 (depth patch embed)", {1, 256, 280, 504, 1536, 14, 14, 14, 14, 0, 0}},
+        {"14x14/14 3->1536 280x504 (patch embed)", {1, 3, 280, 504, 1536, 14, 14, 14, 14, 0, 0}},
+        {"3x3 256->256 80x144 (RCU)", {1, 256, 80, 144, 256, 3, 3, 1, 1, 1, 1}},
+        {"3x3 256->256 40x72 (RCU)", {1, 256, 40, 72, 256, 3, 3, 1, 1, 1, 1}},
+        {"3x3 1024->256 20x36 (layer3_rn)", {1, 1024, 20, 36, 256, 3, 3, 1, 1, 1, 1}},
+        {"3x3/2 1024->1024 20x36 (resize_layers.3)", {1, 1024, 20, 36, 1024, 3, 3, 2, 2, 1, 1}},
+        {"3x3 256->128 160x288 (output_conv1)", {1, 256, 160, 288, 128, 3, 3, 1, 1, 1, 1}},
+        {"3x3 128->32 280x504 (output_conv2)", {1, 128, 280, 504, 32, 3, 3, 1, 1, 1, 1}},
+        {"3x3 32->32 280x504 (scale_output_conv2)", {1, 32, 280, 504, 32, 3, 3, 1, 1, 1, 1}},
+        {"1x1 256->256 160x288 (out_conv)", {1, 256, 160, 288, 256, 1, 1, 1, 1, 0, 0}},
+        {"1x1 128->32 280x504 (scale_output_conv2)", {1, 128, 280, 504, 32, 1, 1, 1, 1, 0, 0}},
     };
     for (const ConvCase& c : convs) {
+        if (!wanted("conv")) break;
         const auto in = randn(size_t(c.s.batch * c.s.cin * c.s.h * c.s.w), 3);
         const auto wt = randn(size_t(c.s.cout * c.s.cin * c.s.kh * c.s.kw), 4);
+        const auto bias = randn(size_t(c.s.cout), 5);
         std::vector<float> out(size_t(c.s.batch * c.s.cout * c.s.out_h() * c.s.out_w()));
         const double gflop = 2.0 * double(out.size()) * double(c.s.cin * c.s.kh * c.s.kw) * 1e-9;
         for (int th : thread_counts) {
             cpu::set_threads(th);
-            double s = best_time(reps, [&] { cpu::conv2d(c.s, in.data(), wt.data(), DType::F32, nullptr, out.data()); });
+            double s = best_time(reps, [&] { cpu::conv2d(c.s, in.data(), wt.data(), DType::F32, bias.data(), out.data()); });
             rows.push_back({"conv2d", c.name, "f32", th, s, gflop});
+        }
+    }
+    // Transposed convolutions of the DPT resize layers (kernel = stride), one image.
+    struct ConvTCase { const char* name; int64_t cin, h, w, cout, k; };
+    const ConvTCase convts[] = {
+        {"k4s4 256->256 20x36 (resize_layers.0)", 256, 20, 36, 256, 4},
+        {"k2s2 512->512 20x36 (resize_layers.1)", 512, 20, 36, 512, 2},
+    };
+    for (const ConvTCase& c : convts) {
+        if (!wanted("conv")) break;
+        const auto in = randn(size_t(c.cin * c.h * c.w), 6);
+        const auto wt = randn(size_t(c.cout * c.k * c.k * c.cin), 7);
+        const auto bias = randn(size_t(c.cout), 8);
+        std::vector<float> out(size_t(c.cout * c.h * c.k * c.w * c.k));
+        const double gflop = 2.0 * double(out.size()) * double(c.cin) * 1e-9;
+        for (int th : thread_counts) {
+            cpu::set_threads(th);
+            double s = best_time(reps, [&] {
+                cpu::conv_transpose2d_kxk(1, c.cin, c.h, c.w, c.cout, c.k, in.data(), wt.data(), DType::F32,
+                                          bias.data(), out.data());
+            });
+            rows.push_back({"conv_transpose2d", c.name, "f32", th, s, gflop});
         }
     }
     // Attention: global (all 24 images) and local (one image) sequences, head dim 64.
@@ -140,6 +181,7 @@ int bench_ops(const std::vector<std::string>& args) {
         {"local", full ? 24 : 4, full ? 24 : 4, 721},
     };
     for (const AttnCase& c : attns) {
+        if (!wanted("attention")) break;
         const int64_t D = 64, row = 3 * c.heads * D;
         const auto qkv = randn(size_t(c.batch * c.L * row), 5);
         std::vector<float> out(size_t(c.batch * c.L * c.heads * D));

@@ -11,7 +11,7 @@
 #include "tensor/error.h"
 
 static void usage() {
-    std::puts("usage: dd-bench ops [--threads N,...] [--types f32,f16,...] [--isa NAME] [--full] [--reps N]\n"
+    std::puts("usage: dd-bench ops [--threads N,...] [--types f32,f16,...] [--isa NAME] [--kernels matmul,conv,attention] [--full] [--reps N]\n"
               "       dd-bench model MODEL.gguf [--frames T] [--views V] [--threads N]\n"
               "  ops   GFLOP/s of matmul, conv and attention at the model's shapes; by default M and\n"
               "        the sequence lengths are reduced so a run takes seconds; --full uses the real ones\n"
