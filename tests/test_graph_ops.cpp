@@ -9,6 +9,8 @@
 #include "tensor/error.h"
 #include "tensor/ops.h"
 #include "tensor/planner.h"
+#include "kernel_test_util.h"
+#include "tensor/cpu/kernels.h"
 #include "test_util.h"
 
 using namespace dd;
@@ -127,7 +129,7 @@ TEST_CASE("rope2d rotates pairs (j, j+D/4) of each half by row and column positi
     CHECK(max_rel_error(out, ref) < 2e-6);
 }
 
-TEST_CASE("unary ops") {
+TEST_CASE("unary ops on every SIMD path, strided and contiguous, with vector tails") {
     struct Case { UnaryOp op; double (*f)(double); };
     const Case cases[] = {
         {UnaryOp::Gelu, [](double v) { return 0.5 * v * (1 + std::erf(v / std::sqrt(2.0))); }},
@@ -137,13 +139,20 @@ TEST_CASE("unary ops") {
         {UnaryOp::ExpP1, [](double v) { return std::exp(v) + 1; }},
         {UnaryOp::Sigmoid, [](double v) { return 1 / (1 + std::exp(-v)); }},
     };
-    for (const Case& c : cases) {
-        Graph g;
-        Tensor* x = filled(g, 33, 5, 1, 1, 8, "x", -6, 6);
-        Tensor* y = unary(permute(x, 1, 0, 2, 3), c.op);  // strided input
-        auto out = run(g, y);
-        auto ref = ref4(y->ne, [&](int64_t i0, int64_t i1, int64_t, int64_t) { return c.f(el(x, i1, i0)); });
-        CHECK(max_rel_error(out, ref) < 1e-6);
+    kt::CpuStateGuard guard;
+    for (cpu::Isa isa : kt::available_isas()) {
+        cpu::set_isa(isa);
+        for (const Case& c : cases)
+            for (bool strided : {true, false}) {
+                Graph g;
+                Tensor* x = filled(g, 33, 5, 1, 1, 8, "x", -6, 6);
+                Tensor* y = unary(strided ? permute(x, 1, 0, 2, 3) : x, c.op);
+                auto out = run(g, y);
+                auto ref = ref4(y->ne, [&](int64_t i0, int64_t i1, int64_t, int64_t) {
+                    return c.f(strided ? el(x, i1, i0) : el(x, i0, i1));
+                });
+                CHECK_MESSAGE(max_rel_error(out, ref) < 1e-6, "op " << int(c.op) << " isa " << cpu::isa_name(isa));
+            }
     }
 }
 
@@ -165,16 +174,24 @@ TEST_CASE("binary ops broadcast b over a") {
     CHECK_THROWS_WITH(add(x, z), "elementwise op: 'z' [3, 3, 1, 1] cannot be broadcast to 'x' [4, 3, 1, 1]");
 }
 
-TEST_CASE("affine and swiglu") {
-    Graph g;
-    Tensor* x = filled(g, 16, 5, 2, 1, 12, "x", -4, 4);
-    Tensor* y = swiglu(affine(x, 0.5f, 0.25f));
-    auto out = run(g, y);
-    auto ref = ref4(y->ne, [&](int64_t i0, int64_t i1, int64_t i2, int64_t) {
-        const double gt = el(x, i0, i1, i2) * 0.5 + 0.25, up = el(x, i0 + 8, i1, i2) * 0.5 + 0.25;
-        return gt / (1 + std::exp(-gt)) * up;
-    });
-    CHECK(max_rel_error(out, ref) < 1e-6);
+TEST_CASE("affine and swiglu on every SIMD path, contiguous and strided") {
+    kt::CpuStateGuard guard;
+    for (cpu::Isa isa : kt::available_isas()) {
+        cpu::set_isa(isa);
+        for (bool strided : {false, true}) {
+            Graph g;
+            Tensor* x = filled(g, 42, 5, 2, 1, 12, "x", -4, 4);  // halves of 21: a vector tail
+            Tensor* a = affine(x, 0.5f, 0.25f);
+            // Strided: the same values seen through a transposed copy (nb[0] != 4).
+            Tensor* y = swiglu(strided ? permute(cont(permute(a, 1, 0, 2, 3)), 1, 0, 2, 3) : a);
+            auto out = run(g, y);
+            auto ref = ref4(y->ne, [&](int64_t i0, int64_t i1, int64_t i2, int64_t) {
+                const double gt = el(x, i0, i1, i2) * 0.5 + 0.25, up = el(x, i0 + 21, i1, i2) * 0.5 + 0.25;
+                return gt / (1 + std::exp(-gt)) * up;
+            });
+            CHECK_MESSAGE(max_rel_error(out, ref) < 1e-6, "isa " << cpu::isa_name(isa) << " strided " << strided);
+        }
+    }
 }
 
 namespace {

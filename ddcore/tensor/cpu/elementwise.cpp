@@ -1,8 +1,10 @@
-// Elementwise node runners. Loops are per row with a packed inner loop the compiler
-// vectorises; these ops are memory-bound and well under 1 % of the model's FLOPs.
-#include <cmath>
+// Elementwise node runners, per row and in parallel over rows. Activations and SwiGLU go
+// through the SIMD loops of activation.cpp (std::erf / std::exp per element cost 5-20 ns, as
+// much as the matmul before them); the rest are packed loops the compiler vectorises.
+#include <algorithm>
 
 #include "../error.h"
+#include "kernels.h"
 #include "node_ops.h"
 
 namespace dd::cpu {
@@ -18,33 +20,19 @@ static void for_each_row(Tensor* t, Fn fn) {
     }
 }
 
-template <class F>
-static void map_unary(Tensor* t, F f) {
+void run_unary(Tensor* t) {
+    static_assert(int(UnaryOp::Gelu) == int(Activation::Gelu) && int(UnaryOp::Sigmoid) == int(Activation::Sigmoid));
+    const Activation f = Activation(t->ip[0]);
+    if (t->ip[0] < 0 || t->ip[0] > int(Activation::Sigmoid)) fail("internal error: unknown unary op %d", t->ip[0]);
     const Tensor* x = t->src[0];
     const int64_t n = t->ne[0];
     const int64_t step = int64_t(x->nb[0] / sizeof(float));
     for_each_row(t, [&](float* d, int64_t i1, int64_t i2, int64_t i3) {
         const float* s = at(x, 0, i1, i2, i3);
-        if (step == 1) {
-            for (int64_t i = 0; i < n; ++i) d[i] = f(s[i]);
-        } else {
-            for (int64_t i = 0; i < n; ++i) d[i] = f(s[i * step]);
-        }
+        if (step == 1) return activation(f, s, d, n);
+        for (int64_t i = 0; i < n; ++i) d[i] = s[i * step];  // gather, then in place
+        activation(f, d, d, n);
     });
-}
-
-static inline float sigmoidf(float v) { return 1.0f / (1.0f + std::exp(-v)); }
-
-void run_unary(Tensor* t) {
-    switch (UnaryOp(t->ip[0])) {
-    case UnaryOp::Gelu: return map_unary(t, [](float v) { return 0.5f * v * (1.0f + std::erf(v * 0.70710678118654752f)); });
-    case UnaryOp::Relu: return map_unary(t, [](float v) { return v > 0.0f ? v : 0.0f; });
-    case UnaryOp::Silu: return map_unary(t, [](float v) { return v * sigmoidf(v); });
-    case UnaryOp::Exp: return map_unary(t, [](float v) { return std::exp(v); });
-    case UnaryOp::ExpP1: return map_unary(t, [](float v) { return std::exp(v) + 1.0f; });
-    case UnaryOp::Sigmoid: return map_unary(t, sigmoidf);
-    }
-    fail("internal error: unknown unary op %d", t->ip[0]);
 }
 
 template <class F>
@@ -76,8 +64,13 @@ void run_binary(Tensor* t) {
 }
 
 void run_affine(Tensor* t) {
+    const Tensor* x = t->src[0];
     const float s = t->fp[0], b = t->fp[1];
-    map_unary(t, [s, b](float v) { return v * s + b; });
+    const int64_t n = t->ne[0], step = int64_t(x->nb[0] / sizeof(float));
+    for_each_row(t, [&](float* d, int64_t i1, int64_t i2, int64_t i3) {
+        const float* p = at(x, 0, i1, i2, i3);
+        for (int64_t i = 0; i < n; ++i) d[i] = p[i * step] * s + b;
+    });
 }
 
 void run_swiglu(Tensor* t) {
@@ -86,9 +79,16 @@ void run_swiglu(Tensor* t) {
     const int64_t step = int64_t(x->nb[0] / sizeof(float));
     for_each_row(t, [&](float* d, int64_t i1, int64_t i2, int64_t i3) {
         const float* s = at(x, 0, i1, i2, i3);
-        for (int64_t i = 0; i < h; ++i) {
-            const float g = s[i * step];
-            d[i] = g * sigmoidf(g) * s[(i + h) * step];
+        if (step == 1) return swiglu(s, s + h, d, h);
+        // Strided: gather the gate into d and the other half into a stack buffer, in pieces.
+        for (int64_t i0 = 0; i0 < h; i0 += 256) {
+            float up[256];
+            const int64_t m = std::min<int64_t>(256, h - i0);
+            for (int64_t i = 0; i < m; ++i) {
+                d[i0 + i] = s[(i0 + i) * step];
+                up[i] = s[(i0 + i + h) * step];
+            }
+            swiglu(d + i0, up, d + i0, m);
         }
     });
 }

@@ -20,6 +20,14 @@ const char* isa_name(Isa isa);
 void set_threads(int n);          // n <= 0: all cores
 int threads();
 
+// ---- activations (contiguous float arrays; y may equal x) -----------------------------------
+// Same values as dd::UnaryOp. The SIMD paths use fast exp / erf approximations (error below
+// 2e-7 of max(|y|, 1)); the scalar path (DD_ISA=scalar) is the std:: reference.
+enum class Activation : int32_t { Gelu, Relu, Silu, Exp, ExpP1, Sigmoid };
+void activation(Activation f, const float* x, float* y, int64_t n);
+// y = silu(gate) * up.
+void swiglu(const float* gate, const float* up, float* y, int64_t n);
+
 // ---- matrix multiplication ---------------------------------------------------------------
 // y[m*ldy + n] = bias[n] + sum_k x[m*ldx + k] * W[n][k]   for m < M, n < N.
 // W holds N rows of K elements of `wtype` (F32, F16, BF16 or a block type), row i starting at
