@@ -17,15 +17,23 @@ namespace {
 constexpr float kSentinel = -777.0f;
 constexpr size_t kTail = 37;  // sentinel floats after the output, to catch stray writes
 
-void check_conv(std::mt19937& rng, const cpu::Conv2dShape& s, DType type, bool with_bias) {
+// fused: conv2d with the epilogue ReLU, + residual (output layout), * a vector over x.
+void check_conv(std::mt19937& rng, const cpu::Conv2dShape& s, DType type, bool with_bias, bool fused = false) {
     const int64_t K = s.cin * s.kh * s.kw, oh = s.out_h(), ow = s.out_w();
     const std::vector<float> in = kt::random_floats(rng, size_t(s.batch * s.cin * s.h * s.w));
     const kt::Weights w = kt::make_weights(rng, type, s.cout, K);
     const std::vector<float> bias = kt::random_floats(rng, size_t(s.cout));
     const size_t n_out = size_t(s.batch * s.cout * oh * ow);
     std::vector<float> out(n_out + kTail, kSentinel);
+    const std::vector<float> res = kt::random_floats(rng, n_out), row = kt::random_floats(rng, size_t(ow));
+    cpu::Epilogue epi;
+    epi.origin = out.data();
+    epi.count = 3;
+    epi.steps[1] = {cpu::EpilogueStep::Add, cpu::Activation::Relu, res.data(), 0};
+    epi.steps[2] = {cpu::EpilogueStep::Mul, cpu::Activation::Relu, row.data(), ow};
 
-    cpu::conv2d(s, in.data(), w.bytes.data(), type, with_bias ? bias.data() : nullptr, out.data());
+    cpu::conv2d(s, in.data(), w.bytes.data(), type, with_bias ? bias.data() : nullptr, out.data(),
+                fused ? &epi : nullptr);
 
     std::vector<double> want(n_out), scale(n_out);
     for (int64_t n = 0; n < s.batch; ++n)
@@ -45,8 +53,8 @@ void check_conv(std::mt19937& rng, const cpu::Conv2dShape& s, DType type, bool w
                                 mag += std::fabs(p);
                             }
                     const size_t o = size_t(((n * s.cout + co) * oh + y) * ow + x);
-                    want[o] = acc;
-                    scale[o] = mag;
+                    want[o] = fused ? (std::max(acc, 0.0) + res[o]) * row[size_t(x)] : acc;
+                    scale[o] = fused ? (mag + std::fabs(res[o])) * std::fabs(row[size_t(x)]) + 1e-6 : mag;
                 }
     for (size_t i = n_out; i < out.size(); ++i) REQUIRE_MESSAGE(out[i] == kSentinel, "wrote past the output");
     out.resize(n_out);
@@ -56,7 +64,7 @@ void check_conv(std::mt19937& rng, const cpu::Conv2dShape& s, DType type, bool w
                                        << s.cin << "->" << s.cout << " at " << s.h << "x" << s.w
                                        << " batch " << s.batch << " type " << std::string(dtype_name(type))
                                        << " isa " << std::string(cpu::isa_name(cpu::active_isa())) << " threads "
-                                       << cpu::threads() << ": relative error " << err);
+                                       << cpu::threads() << (fused ? " fused" : "") << ": relative error " << err);
 }
 
 cpu::Conv2dShape conv(int64_t batch, int64_t cin, int64_t h, int64_t w, int64_t cout, int64_t kh,
@@ -136,6 +144,29 @@ TEST_CASE("conv2d with tiny cache blocks and many output channels") {
                 check_conv(rng, conv(2, 32, 6, 7, 200, 3, 3, 1, 1, 1, 1), DType::Q8_0, true);
                 check_conv(rng, conv(1, 16, 9, 10, 190, 2, 2, 2, 2, 0, 0), DType::Q4_1, true);
                 check_conv(rng, conv(2, 40, 5, 9, 37, 1, 1, 1, 1, 0, 0), DType::F32, false);
+            }
+            cpu::gemm::override_blocking(0, 0, 0, 0);
+        }
+    }
+}
+
+TEST_CASE("conv2d epilogue (ReLU, residual add, row-vector multiply) on every path") {
+    kt::CpuStateGuard guard;
+    std::mt19937 rng(2024);
+    const std::vector<cpu::Conv2dShape> shapes = {
+        conv(2, 64, 30, 200, 5, 3, 3, 1, 1, 1, 1),  // in place + copied borders (gathered tiles)
+        conv(1, 40, 23, 37, 33, 3, 3, 1, 1, 1, 1),  // narrow: copied whole, K spans k blocks
+        conv(2, 5, 11, 13, 9, 3, 3, 2, 2, 1, 1),    // im2col
+        conv(3, 7, 5, 6, 4, 1, 1, 1, 1, 0, 0),      // 1x1, output rows run on across images
+    };
+    for (cpu::Isa isa : kt::available_isas()) {
+        cpu::set_isa(isa);
+        for (bool tiny : {false, true}) {
+            const cpu::gemm::Kernel k = cpu::gemm::active_kernel(1 << 20, DType::F32);
+            if (tiny) cpu::gemm::override_blocking(2 * k.mr, 32, 3 * k.nr, k.nr);
+            for (int nt : {1, 2}) {
+                cpu::set_threads(nt);
+                for (const auto& s : shapes) check_conv(rng, s, DType::F32, true, true);
             }
             cpu::gemm::override_blocking(0, 0, 0, 0);
         }

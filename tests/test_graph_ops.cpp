@@ -355,6 +355,79 @@ TEST_CASE("conv2d and conv_transpose2d through the graph") {
     CHECK(max_rel_error(out_z, ref_z) < 1e-5);
 }
 
+namespace {
+
+// Linear -> GELU -> LayerScale -> residual, conv -> ReLU, and an RCU with two residual adds,
+// next to chains that must not fuse: a product read twice, an operand computed after the
+// producer, a product that is itself an output. barrier marks every intermediate an output,
+// which stops all fusion: the two runs must agree bit for bit.
+struct FusionGraph {
+    Graph g;
+    std::vector<Tensor*> results;
+    explicit FusionGraph(bool barrier) {
+        auto out = [&](Tensor* t) { if (barrier) g.output(t); return t; };
+        Tensor* x = filled(g, 24, 10, 1, 1, 40, "x");
+        Tensor* w1 = filled(g, 24, 40, 1, 1, 41, "w1", -0.3f, 0.3f);
+        Tensor* b1 = filled(g, 40, 1, 1, 1, 42, "b1");
+        Tensor* w2 = filled(g, 40, 24, 1, 1, 43, "w2", -0.3f, 0.3f);
+        Tensor* ls = filled(g, 24, 1, 1, 1, 44, "ls");
+        Tensor* h = out(gelu(out(linear(x, w1, b1))));
+        results.push_back(add(x, mul(out(linear(h, w2, nullptr)), ls)));          // fuses 3 steps
+        Tensor* y = linear(x, w1, nullptr);
+        results.push_back(add(relu(y), y));                                        // y read twice
+        results.push_back(add(out(linear(x, w1, b1)), affine(linear(x, w1, nullptr), 2, 1)));  // partner later
+        Tensor* z = linear(x, w1, b1);
+        g.output(z);
+        results.push_back(relu(z));                                                // z is an output
+
+        Tensor* m = filled(g, 13, 9, 4, 2, 45, "map");
+        Tensor* c1 = filled(g, 3, 3, 4, 4, 46, "c1", -0.3f, 0.3f);
+        Tensor* c2 = filled(g, 3, 3, 4, 4, 47, "c2", -0.3f, 0.3f);
+        Tensor* cb = filled(g, 4, 1, 1, 1, 48, "cb");
+        Tensor* prev = filled(g, 13, 9, 4, 2, 49, "prev");
+        Tensor* r = out(relu(out(conv2d(relu(m), c1, cb, 1, 1))));
+        results.push_back(add(prev, out(add(m, out(conv2d(r, c2, cb, 1, 1))))));  // RCU + skip
+        for (Tensor* t : results) g.output(t);
+    }
+};
+
+} // namespace
+
+TEST_CASE("fused epilogues give the unfused results bit for bit, and only where allowed") {
+    kt::CpuStateGuard guard;
+    for (cpu::Isa isa : kt::available_isas()) {
+        cpu::set_isa(isa);
+        std::vector<std::vector<float>> got[2];
+        std::vector<OpStats> stats[2];
+        for (int barrier = 0; barrier < 2; ++barrier) {
+            FusionGraph fg(barrier == 1);
+            auto be = make_backend("cpu", 2);
+            ComputeOptions opt;
+            opt.profile = true;
+            be->compute(fg.g, opt);
+            stats[barrier] = be->stats();
+            for (Tensor* t : fg.results) {
+                got[barrier].emplace_back(size_t(t->nelements()));
+                be->read(t, got[barrier].back().data());
+            }
+        }
+        for (size_t i = 0; i < got[0].size(); ++i)
+            CHECK_MESSAGE(got[0][i] == got[1][i], "result " << i << " isa " << cpu::isa_name(isa));
+        auto count = [](const std::vector<OpStats>& v, Op op) {
+            for (const OpStats& s : v)
+                if (s.op == op) return s.count;
+            return 0;
+        };
+        // Unfused: GELU and 4 ReLUs; mul and 5 adds.
+        CHECK(count(stats[1], Op::Unary) == 5);
+        CHECK(count(stats[1], Op::Binary) == 6);
+        // Fused away: GELU, conv1's ReLU, the LayerScale mul, its residual add and the RCU's two
+        // adds. Left: relu(y), relu(z), relu(m) (of an input), add(relu(y), y), add(_, affine).
+        CHECK(count(stats[0], Op::Unary) == 3);
+        CHECK(count(stats[0], Op::Binary) == 2);
+    }
+}
+
 TEST_CASE("planner: a ViT-like chain reuses memory and still computes the right thing") {
     Graph g;
     const int64_t C = 32, L = 50;

@@ -151,3 +151,51 @@ TEST_CASE("matmul rejects bad arguments with an error, never an abort") {
     CHECK_THROWS_AS(cpu::matmul(2, 2, 2, x.data(), 2, w.data(), DType::F32, nullptr, x.data() + 1, 2), Error);
     CHECK_THROWS_AS(cpu::matmul(2, 2, 2, nullptr, 2, w.data(), DType::F32, nullptr, y.data(), 2), Error);
 }
+
+TEST_CASE("matmul epilogue: GELU, LayerScale multiply and residual add after the last k block") {
+    kt::CpuStateGuard guard;
+    std::mt19937 rng(99);
+    // Few-rows path, odd tiles, several k blocks (with the tiny blocking), ldy padding.
+    const Shape shapes[] = {{3, 37, 64, 0, 2, true}, {29, 65, 96, 1, 0, true}, {45, 70, 530, 0, 3, false}};
+    for (cpu::Isa isa : kt::available_isas()) {
+        cpu::set_isa(isa);
+        for (bool tiny : {false, true}) {
+            const cpu::gemm::Kernel k = cpu::gemm::active_kernel(1 << 20, DType::F32);
+            if (tiny) cpu::gemm::override_blocking(2 * k.mr, 32, 3 * k.nr, k.nr);
+            for (const Shape& s : shapes)
+                for (int nt : {1, 2}) {
+                    cpu::set_threads(nt);
+                    const int64_t ldy = s.N + s.ldy_extra;
+                    const std::vector<float> x = kt::random_floats(rng, size_t(s.M * (s.K + s.ldx_extra)));
+                    const kt::Weights w = kt::make_weights(rng, DType::F32, s.N, s.K);
+                    const std::vector<float> bias = kt::random_floats(rng, size_t(s.N));
+                    const std::vector<float> ls = kt::random_floats(rng, size_t(s.N));
+                    const std::vector<float> res = kt::random_floats(rng, size_t(s.M * ldy));
+                    std::vector<float> y(size_t(s.M * ldy), kSentinel);
+                    cpu::Epilogue epi;
+                    epi.origin = y.data();
+                    epi.count = 3;
+                    epi.steps[0].act = cpu::Activation::Gelu;
+                    epi.steps[1] = {cpu::EpilogueStep::Mul, cpu::Activation::Relu, ls.data(), ldy};
+                    epi.steps[2] = {cpu::EpilogueStep::Add, cpu::Activation::Relu, res.data(), 0};
+                    cpu::matmul(s.M, s.N, s.K, x.data(), s.K + s.ldx_extra, w.bytes.data(), DType::F32,
+                                s.bias ? bias.data() : nullptr, y.data(), ldy, &epi);
+                    double worst = 0, top = 1;
+                    for (int64_t m = 0; m < s.M; ++m)
+                        for (int64_t n = 0; n < s.N; ++n) {
+                            double acc = s.bias ? bias[size_t(n)] : 0.0;
+                            for (int64_t kk = 0; kk < s.K; ++kk)
+                                acc += double(x[size_t(m * (s.K + s.ldx_extra) + kk)]) * w.values[size_t(n * s.K + kk)];
+                            const size_t o = size_t(m * ldy + n);
+                            const double want = 0.5 * acc * (1 + std::erf(acc / std::sqrt(2.0))) * ls[size_t(n)] + res[o];
+                            worst = std::max(worst, std::fabs(want - y[o]));
+                            top = std::max(top, std::fabs(want));
+                        }
+                    CHECK_MESSAGE(worst / top < 1e-5, "M " << s.M << " N " << s.N << " K " << s.K << " isa "
+                                                           << cpu::isa_name(isa) << " tiny " << tiny << " threads " << nt
+                                                           << ": error " << worst / top);
+                }
+            cpu::gemm::override_blocking(0, 0, 0, 0);
+        }
+    }
+}

@@ -54,14 +54,19 @@ private:
     size_t top_ = 0;
 };
 
-MemoryPlan plan_memory(const Graph& g) {
+MemoryPlan plan_memory(const Graph& g, const std::vector<Tensor*>& storage_of) {
     MemoryPlan p;
     p.order = g.schedule();
     const size_t n = g.size();
     p.offset.assign(n, 0);
     p.planned.assign(n, false);
 
-    auto root = [](Tensor* t) { return t->view_src ? t->view_src : t; };
+    auto shared = [&](Tensor* t) { return size_t(t->id) < storage_of.size() ? storage_of[size_t(t->id)] : nullptr; };
+    auto root = [&](Tensor* t) {
+        Tensor* r = t->view_src ? t->view_src : t;
+        Tensor* s = shared(r);
+        return s ? s : r;
+    };
     // Last step at which each storage root is read (outputs: never released).
     std::vector<int> last_use(n, -1);
     for (int step = 0; step < int(p.order.size()); ++step) {
@@ -77,7 +82,9 @@ MemoryPlan plan_memory(const Graph& g) {
     FreeList free;
     for (int step = 0; step < int(p.order.size()); ++step) {
         Tensor* t = p.order[step];
-        if (t->op != Op::View) {
+        if (Tensor* owner = shared(t)) {
+            p.offset[t->id] = p.offset[owner->id];  // computed into owner's storage
+        } else if (t->op != Op::View) {
             size_t size = align_up(t->nbytes());
             p.offset[t->id] = free.allocate(size);
             p.planned[t->id] = true;

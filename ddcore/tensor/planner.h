@@ -19,6 +19,9 @@ struct MemoryPlan {
 constexpr size_t kArenaAlign = 64;
 
 // Liveness-based first-fit placement over the schedule.
-MemoryPlan plan_memory(const Graph& g);
+// storage_of (by tensor id, may be empty): a node whose value a backend computes straight into
+// the storage of an earlier node (e.g. an activation fused into the matmul before it) gets
+// that node's offset instead of its own, and keeps it alive like a view.
+MemoryPlan plan_memory(const Graph& g, const std::vector<Tensor*>& storage_of = {});
 
 } // namespace dd

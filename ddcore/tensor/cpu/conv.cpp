@@ -55,16 +55,16 @@ WeightOperand::WeightOperand(const gemm::Kernel& kern, int nth, const void* w, D
 } // namespace conv
 
 void conv2d(const Conv2dShape& s, const float* in, const void* w, DType wtype, const float* bias,
-            float* out) {
+            float* out, const Epilogue* epi) {
     check_conv(s, in, w, wtype, out);
     if (s.batch == 0) return;
     const gemm::Kernel kern = gemm::active_kernel(s.cin * s.kh * s.kw, wtype);
     const int nth = std::max(1, threads());
     const conv::WeightOperand wt(kern, nth, w, wtype, s.cout, s.cin * s.kh * s.kw);
     if (s.stride_h == 1 && s.stride_w == 1)
-        conv::conv_stride1(s, in, wt, bias, out, kern, nth);
+        conv::conv_stride1(s, in, wt, bias, out, kern, nth, epi);
     else
-        conv::conv_im2col(s, in, wt, bias, out, kern, nth);
+        conv::conv_im2col(s, in, wt, bias, out, kern, nth, epi);
 }
 
 // ---- transposed convolution, kernel == stride -----------------------------------------------

@@ -67,7 +67,7 @@ private:
 } // namespace
 
 void conv_im2col(const Conv2dShape& s, const float* in, const WeightOperand& wt,
-                 const float* bias, float* out, const gemm::Kernel& kern, int nth) {
+                 const float* bias, float* out, const gemm::Kernel& kern, int nth, const Epilogue* epi) {
     const int64_t K = s.cin * s.kh * s.kw, pixels = s.out_h() * s.out_w();
     const int64_t total = s.batch * pixels;
     const int64_t nc = std::min(gemm::round_up(total, kern.nr), kern.nc);
@@ -78,7 +78,7 @@ void conv_im2col(const Conv2dShape& s, const float* in, const WeightOperand& wt,
         const int64_t n = std::min(nc, total - first);
         Im2colPanel b(s, in, first, n, kern.nr, kern.kc, panel);
         cols.set_first(first);
-        const gemm::PanelOutput o{out, pixels, &cols, bias, nullptr};
+        const gemm::PanelOutput o{out, pixels, &cols, bias, nullptr, epi};
         gemm::gemm_panel(kern, nth, wt.src, s.cout, K, b, n, o, ws);
     }
 }

@@ -17,9 +17,9 @@ struct WeightOperand {
 
 // Stride 1 in both directions: B read straight from the image (conv_stride1.cpp).
 void conv_stride1(const Conv2dShape& s, const float* in, const WeightOperand& wt,
-                  const float* bias, float* out, const gemm::Kernel& kern, int nth);
+                  const float* bias, float* out, const gemm::Kernel& kern, int nth, const Epilogue* epi);
 // Any stride: im2col one panel at a time (conv_im2col.cpp).
 void conv_im2col(const Conv2dShape& s, const float* in, const WeightOperand& wt,
-                 const float* bias, float* out, const gemm::Kernel& kern, int nth);
+                 const float* bias, float* out, const gemm::Kernel& kern, int nth, const Epilogue* epi);
 
 } // namespace dd::cpu::conv

@@ -179,7 +179,7 @@ private:
 } // namespace
 
 void conv_stride1(const Conv2dShape& s, const float* in, const WeightOperand& wt,
-                  const float* bias, float* out, const gemm::Kernel& kern, int nth) {
+                  const float* bias, float* out, const gemm::Kernel& kern, int nth, const Epilogue* epi) {
     const int64_t image_floats = s.cin * s.h * s.w;
     const Geometry g{s, s.out_h(), s.out_w(), image_floats, s.batch * image_floats};
     const std::vector<Window> windows = plan_windows(g, kern.nr);
@@ -195,7 +195,7 @@ void conv_stride1(const Conv2dShape& s, const float* in, const WeightOperand& wt
     for (const Window& w : windows) {
         b.set(w);
         cols.set(w, g.stride(w));
-        const gemm::PanelOutput o{out + w.image * out_image, g.oh * g.ow, &cols, bias, nullptr};
+        const gemm::PanelOutput o{out + w.image * out_image, g.oh * g.ow, &cols, bias, nullptr, epi};
         gemm::gemm_panel(kern, nth, wt.src, s.cout, K, b, g.columns(w), o, ws);
     }
 }

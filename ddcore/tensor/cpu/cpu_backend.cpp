@@ -4,6 +4,7 @@
 #include <cstring>
 
 #include "../error.h"
+#include "fusion.h"
 #include "kernels.h"
 #include "node_ops.h"
 
@@ -13,7 +14,8 @@ CpuBackend::CpuBackend(int threads) : threads_(threads) { set_threads(threads); 
 
 void CpuBackend::compute(Graph& g, const ComputeOptions& opt) {
     set_threads(threads_);
-    plan_ = plan_memory(g);
+    const Fusions fused = find_fusions(g.schedule(), g.size());
+    plan_ = plan_memory(g, fused.storage_of);
     arena_.resize(plan_.arena_bytes);  // grows only; reused across calls
     for (Tensor* t : plan_.order) {
         if (t->op == Op::View) continue;
@@ -31,9 +33,17 @@ void CpuBackend::compute(Graph& g, const ComputeOptions& opt) {
         Tensor* t = plan_.order[i];
         for (Tensor* s : t->src)
             if (s && !s->data) fail("tensor '%s' (input of '%s') has no data", s->name.c_str(), t->name.c_str());
+        // A fused node was computed by its producer's epilogue (its time is the producer's).
+        const bool done = fused.storage_of[size_t(t->id)] != nullptr;
         auto t0 = opt.profile ? std::chrono::steady_clock::now() : std::chrono::steady_clock::time_point{};
-        if (t->op != Op::View) run_node(t);
-        if (opt.profile) {
+        const std::vector<Tensor*>& chain = fused.chain[size_t(t->id)];
+        if (!chain.empty()) {
+            const Epilogue epi = make_epilogue(t, chain);
+            t->op == Op::Linear ? run_linear(t, &epi) : run_conv2d(t, &epi);
+        } else if (t->op != Op::View && !done) {
+            run_node(t);
+        }
+        if (opt.profile && !done) {
             double sec = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
             int& k = slot[int(t->op)];
             if (k < 0) {

@@ -1,5 +1,6 @@
 // CPU backend: one host arena planned by liveness; nodes run in schedule order, each kernel
-// parallel inside with OpenMP.
+// parallel inside with OpenMP. Elementwise chains after a Linear or Conv2d run in its GEMM's
+// epilogue (fusion.h).
 #pragma once
 #include <vector>
 

@@ -126,7 +126,8 @@ struct PanelContext {
 
 // One tile at rows [i, i + rows) and panel columns [j0, j0 + nr): straight into C when those
 // columns are one run of memory, else through a local tile that is gathered and scattered.
-void run_tile(const PanelContext& ctx, TileArgs& t, int64_t i, int64_t j0) {
+// After the last k block (`last`) the epilogue runs on the tile's outputs, still in L1.
+void run_tile(const PanelContext& ctx, TileArgs& t, int64_t i, int64_t j0, bool last) {
     const Kernel& kern = *ctx.kern;
     const PanelOutput& out = *ctx.out;
     const int nr = kern.nr;
@@ -137,6 +138,8 @@ void run_tile(const PanelContext& ctx, TileArgs& t, int64_t i, int64_t j0) {
         t.ldc = out.ldc;
         t.col_init = out.col_bias ? out.col_bias + j0 : nullptr;
         kern.tile(t);
+        if (last && out.epi)
+            for (int r = 0; r < t.rows; ++r) out.epi->apply(t.c + r * t.ldc, nr);
         return;
     }
 
@@ -161,6 +164,11 @@ void run_tile(const PanelContext& ctx, TileArgs& t, int64_t i, int64_t j0) {
         float* c = out.base + (i + r) * out.ldc;
         for (int j = 0; j < nr; ++j)
             if (off[j] >= 0) c[off[j]] = tile[r * nr + j];
+        if (!last || !out.epi) continue;
+        for (int j = 0, end; j < nr; j = end) {  // runs of consecutive offsets
+            for (end = j + 1; end < nr && off[j] >= 0 && off[end] == off[end - 1] + 1;) ++end;
+            if (off[j] >= 0) out.epi->apply(c + off[j], end - j);
+        }
     }
 }
 
@@ -210,7 +218,7 @@ void gemm_panel(const Kernel& kern, int nth, const ASource& a, int64_t M, int64_
                 t.accumulate = k0 > 0;
                 for (int64_t s = s0; s < s1; ++s) {
                     t.b = b.strip(s * nr, k0, &t.b_offsets);
-                    run_tile(ctx, t, i0 + panels.start(p), s * nr);
+                    run_tile(ctx, t, i0 + panels.start(p), s * nr, k0 + kc >= K);
                 }
             }
         }

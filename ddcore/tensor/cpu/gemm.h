@@ -13,6 +13,7 @@
 #include <cstdint>
 
 #include "../dtype.h"
+#include "kernels.h"
 #include "matmul_kernel.h"
 
 namespace dd::cpu::gemm {
@@ -113,6 +114,7 @@ struct PanelOutput {
     const ColumnMap* cols = nullptr;  // panel column j -> offset within a row
     const float* row_bias = nullptr;  // M values or null
     const float* col_bias = nullptr;  // n values (panel columns) or null
+    const Epilogue* epi = nullptr;    // run on each tile's outputs after its last k block
 };
 
 // Per-call scratch for gemm_panel (slots PackedA and Scratch), reused for every panel of a call.

@@ -7,20 +7,20 @@ namespace dd::cpu {
 
 static const float* bias_of(const Tensor* t) { return t->src[2] ? t->src[2]->f32() : nullptr; }
 
-void run_linear(Tensor* t) {
+void run_linear(Tensor* t, const Epilogue* epi) {
     const Tensor* x = t->src[0];
     const Tensor* w = t->src[1];
     // ops.cpp guarantees uniformly strided rows for x.
     matmul(x->nrows(), w->ne[1], w->ne[0], x->f32(), int64_t(x->nb[1] / sizeof(float)), w->data, w->type,
-           bias_of(t), t->f32(), t->ne[0]);
+           bias_of(t), t->f32(), t->ne[0], epi);
 }
 
-void run_conv2d(Tensor* t) {
+void run_conv2d(Tensor* t, const Epilogue* epi) {
     const Tensor* x = t->src[0];
     const Tensor* w = t->src[1];
     Conv2dShape s{x->ne[3], x->ne[2], x->ne[1], x->ne[0], w->ne[3], w->ne[1], w->ne[0],
                   t->ip[0], t->ip[1], t->ip[2], t->ip[3]};
-    conv2d(s, x->f32(), w->data, w->type, bias_of(t), t->f32());
+    conv2d(s, x->f32(), w->data, w->type, bias_of(t), t->f32(), epi);
 }
 
 void run_conv_transpose2d(Tensor* t) {

@@ -28,15 +28,40 @@ void activation(Activation f, const float* x, float* y, int64_t n);
 // y = silu(gate) * up.
 void swiglu(const float* gate, const float* up, float* y, int64_t n);
 
+// ---- fused epilogues ----------------------------------------------------------------------
+// Elementwise steps a matmul or convolution applies to its outputs while they are still in
+// cache, instead of separate passes over memory: out = f(out), out + other, out * other.
+// other is read at the output's flat index, or at index % period for a vector repeated over
+// the output (period = its length; e.g. a LayerScale vector over the rows of a matmul).
+// Add and Mul are commutative in IEEE arithmetic, so the result is bit-identical to running
+// the steps as separate ops.
+struct EpilogueStep {
+    enum Kind : int32_t { Act, Add, Mul };
+    Kind kind = Act;
+    Activation act = Activation::Relu;
+    const float* other = nullptr;
+    int64_t period = 0;  // 0: other has the output's layout
+};
+struct Epilogue {
+    static constexpr int kMaxSteps = 4;
+    const float* origin = nullptr;  // the output's first element (flat index 0)
+    int count = 0;
+    EpilogueStep steps[kMaxSteps];
+    // Runs the steps on the n contiguous outputs at c.
+    void apply(float* c, int64_t n) const;
+};
+
 // ---- matrix multiplication ---------------------------------------------------------------
-// y[m*ldy + n] = bias[n] + sum_k x[m*ldx + k] * W[n][k]   for m < M, n < N.
+// y[m*ldy + n] = bias[n] + sum_k x[m*ldx + k] * W[n][k]   for m < M, n < N, then epi (if any)
+// on each row of y (origin y).
 // W holds N rows of K elements of `wtype` (F32, F16, BF16 or a block type), row i starting at
 // byte i * dtype_row_bytes(wtype, K). bias may be null. x and y must not overlap.
 void matmul(int64_t M, int64_t N, int64_t K,
             const float* x, int64_t ldx,
             const void* w, DType wtype,
             const float* bias,
-            float* y, int64_t ldy);
+            float* y, int64_t ldy,
+            const Epilogue* epi = nullptr);
 
 // ---- convolutions (NCHW, float activations, zero padding, groups 1, dilation 1) -----------
 struct Conv2dShape {
@@ -48,7 +73,7 @@ struct Conv2dShape {
 };
 // weight: PyTorch layout (cout, cin, kh, kw) as cout rows of cin*kh*kw elements of wtype.
 void conv2d(const Conv2dShape& s, const float* in, const void* w, DType wtype,
-            const float* bias, float* out);
+            const float* bias, float* out, const Epilogue* epi = nullptr);
 
 // ConvTranspose2d with kernel == stride == k and no padding (blocks do not overlap):
 // out[n, co, k*y + a, k*x + b] = bias[co] + sum_ci in[n, ci, y, x] * W(ci, co, a, b).

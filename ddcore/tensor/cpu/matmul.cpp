@@ -63,6 +63,13 @@ void fill_bias(int64_t M, int64_t N, const float* bias, float* y, int64_t ldy) {
         for (int64_t n = 0; n < N; ++n) y[m * ldy + n] = bias ? bias[n] : 0.0f;
 }
 
+// The epilogue over whole rows, for the paths that do not go through gemm_panel.
+void apply_rows(const Epilogue* epi, int64_t M, int64_t N, float* y, int64_t ldy) {
+    if (!epi) return;
+#pragma omp parallel for schedule(static) if (M * N > (int64_t(1) << 16))
+    for (int64_t m = 0; m < M; ++m) epi->apply(y + m * ldy, N);
+}
+
 void few_rows(const gemm::Kernel& kern, int64_t M, int64_t N, int64_t K, const float* x,
               int64_t ldx, const gemm::RowSource& w, const float* bias, float* y, int64_t ldy) {
     const int nth = int(std::max<int64_t>(1, std::min<int64_t>(threads(), N)));
@@ -85,14 +92,20 @@ void few_rows(const gemm::Kernel& kern, int64_t M, int64_t N, int64_t K, const f
 } // namespace
 
 void matmul(int64_t M, int64_t N, int64_t K, const float* x, int64_t ldx, const void* w,
-            DType wtype, const float* bias, float* y, int64_t ldy) {
+            DType wtype, const float* bias, float* y, int64_t ldy, const Epilogue* epi) {
     check_args(M, N, K, x, ldx, w, wtype, y, ldy);
     if (M == 0 || N == 0) return;
-    if (K == 0) return fill_bias(M, N, bias, y, ldy);
+    if (K == 0) {
+        fill_bias(M, N, bias, y, ldy);
+        return apply_rows(epi, M, N, y, ldy);
+    }
 
     const gemm::Kernel kern = gemm::active_kernel(K, wtype);
     const gemm::RowSource wsrc{w, dtype_row_bytes(wtype, K), wtype};
-    if (M < kFewRows) return few_rows(kern, M, N, K, x, ldx, wsrc, bias, y, ldy);
+    if (M < kFewRows) {
+        few_rows(kern, M, N, K, x, ldx, wsrc, bias, y, ldy);
+        return apply_rows(epi, M, N, y, ldy);
+    }
 
     const int nth = std::max(1, threads());
     const int64_t nc = std::min(gemm::round_up(N, kern.nr), kern.nc);
@@ -107,7 +120,7 @@ void matmul(int64_t M, int64_t N, int64_t K, const float* x, int64_t ldx, const 
     for (int64_t j0 = 0; j0 < N; j0 += nc) {
         const int64_t n = std::min(nc, N - j0);
         WeightPanel b(wsrc, j0, n, kern.nr, kern.kc, panel, scratch);
-        const gemm::PanelOutput out{y + j0, ldy, &cols, nullptr, bias ? bias + j0 : nullptr};
+        const gemm::PanelOutput out{y + j0, ldy, &cols, nullptr, bias ? bias + j0 : nullptr, epi};
         gemm::gemm_panel(kern, nth, xs, M, K, b, n, out, ws);
     }
 }

@@ -4,6 +4,7 @@
 #include <cstdint>
 
 #include "../tensor.h"
+#include "kernels.h"
 
 namespace dd::cpu {
 
@@ -17,8 +18,8 @@ void copy_strided_f32(const Tensor* src, float* dst);
 
 void run_cont(Tensor* t);
 void run_concat(Tensor* t);
-void run_linear(Tensor* t);
-void run_conv2d(Tensor* t);
+void run_linear(Tensor* t, const Epilogue* epi = nullptr);
+void run_conv2d(Tensor* t, const Epilogue* epi = nullptr);
 void run_conv_transpose2d(Tensor* t);
 void run_attention(Tensor* t);
 void run_layer_norm(Tensor* t);
