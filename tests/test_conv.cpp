@@ -95,6 +95,8 @@ TEST_CASE("conv2d matches a direct double-precision convolution") {
         conv(1, 256, 5, 7, 9, 1, 1, 1, 1, 0, 0),    // K = 256: k-quants too
         conv(2, 64, 6, 8, 5, 2, 2, 2, 2, 0, 0),     // K = 256 through im2col
         conv(1, 64, 7, 130, 6, 2, 2, 1, 1, 0, 0),   // K = 256, wide enough to read in place
+        conv(2, 32, 5, 7, 130, 1, 1, 1, 1, 0, 0),   // 1x1 with B packed: strips cross images
+        conv(1, 64, 9, 40, 128, 1, 1, 1, 1, 0, 0),  // 1x1 packed: whole strips and a tail
     };
     for (cpu::Isa isa : kt::available_isas()) {
         cpu::set_isa(isa);
@@ -158,6 +160,7 @@ TEST_CASE("conv2d epilogue (ReLU, residual add, row-vector multiply) on every pa
         conv(1, 40, 23, 37, 33, 3, 3, 1, 1, 1, 1),  // narrow: copied whole, K spans k blocks
         conv(2, 5, 11, 13, 9, 3, 3, 2, 2, 1, 1),    // im2col
         conv(3, 7, 5, 6, 4, 1, 1, 1, 1, 0, 0),      // 1x1, output rows run on across images
+        conv(2, 16, 9, 40, 130, 1, 1, 1, 1, 0, 0),  // 1x1 with B packed
     };
     for (cpu::Isa isa : kt::available_isas()) {
         cpu::set_isa(isa);

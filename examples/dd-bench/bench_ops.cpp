@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
+#include <ctime>
 #include <fstream>
 #include <functional>
 #include <random>
@@ -34,14 +35,25 @@ std::vector<float> randn(size_t n, uint32_t seed) {
     return v;
 }
 
+// Wall-clock seconds, or with --cpu-time the process's CPU seconds: on a machine shared with
+// other work a one-thread run is then not charged for the time it waits for a core (with
+// several threads it is charged for their spinning).
+bool g_cpu_time = false;
+double now_seconds() {
+    if (!g_cpu_time) return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+    timespec ts;
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+    return double(ts.tv_sec) + 1e-9 * double(ts.tv_nsec);
+}
+
 // Best of `reps` runs after one warm-up, in seconds.
 double best_time(int reps, const std::function<void()>& fn) {
     fn();
     double best = 1e30;
     for (int r = 0; r < reps; ++r) {
-        auto t0 = std::chrono::steady_clock::now();
+        const double t0 = now_seconds();
         fn();
-        best = std::min(best, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+        best = std::min(best, now_seconds() - t0);
     }
     return best;
 }
@@ -90,6 +102,8 @@ int bench_ops(const std::vector<std::string>& args) {
             if (!ok) fail("unknown --isa '%s' (scalar, avx2, avx512, neon)", name.c_str());
         } else if (a == "--kernels") {
             kernels = split(value());
+        } else if (a == "--cpu-time") {
+            g_cpu_time = true;
         } else if (a == "--full") {
             full = true;
         } else if (a == "--reps") {
@@ -99,8 +113,9 @@ int bench_ops(const std::vector<std::string>& args) {
         }
     }
     const cpu::Isa isa = cpu::active_isa();
-    std::printf("dd-bench ops: isa %s, %.0f MHz nominal, est. f32 peak %.1f GFLOP/s per core%s\n", cpu::isa_name(isa),
-                cpu_mhz(), peak_gflops_per_core(isa), full ? "" : " (reduced shapes; --full for the real ones)");
+    std::printf("dd-bench ops: isa %s, %.0f MHz nominal, est. f32 peak %.1f GFLOP/s per core%s%s\n", cpu::isa_name(isa),
+                cpu_mhz(), peak_gflops_per_core(isa), full ? "" : " (reduced shapes; --full for the real ones)",
+                g_cpu_time ? ", timed by process CPU time" : "");
     std::vector<Row> rows;
     auto wanted = [&](const char* k) { return std::find(kernels.begin(), kernels.end(), k) != kernels.end(); };
 

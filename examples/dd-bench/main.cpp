@@ -11,10 +11,11 @@
 #include "tensor/error.h"
 
 static void usage() {
-    std::puts("usage: dd-bench ops [--threads N,...] [--types f32,f16,...] [--isa NAME] [--kernels matmul,conv,attention] [--full] [--reps N]\n"
+    std::puts("usage: dd-bench ops [--threads N,...] [--types f32,f16,...] [--isa NAME] [--kernels matmul,conv,attention] [--full] [--reps N] [--cpu-time]\n"
               "       dd-bench model MODEL.gguf [--frames T] [--views V] [--threads N]\n"
               "  ops   GFLOP/s of matmul, conv and attention at the model's shapes; by default M and\n"
-              "        the sequence lengths are reduced so a run takes seconds; --full uses the real ones\n"
+              "        the sequence lengths are reduced so a run takes seconds; --full uses the real ones;\n"
+              "        --cpu-time times by process CPU time (steadier on a shared machine, one thread)\n"
               "  model the whole network on a random clip (default 1 frame x 6 views) with time, GFLOP/s\n"
               "        per stage, the planner's peak and the peak RSS");
 }

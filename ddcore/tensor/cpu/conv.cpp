@@ -2,8 +2,9 @@
 // results land straight in NCHW and the bias is a per-row start value.
 //   Stride 1 (3x3, 1x1, ...): no im2col; the micro-kernel reads the image through a table of
 //     per-k offsets (conv_stride1.cpp).
-//   Any other stride (14x14 patch embeds, 3x3 stride 2): im2col of one kc x nc panel at a
-//     time over the pixels of the whole batch, never of a whole image (conv_im2col.cpp).
+//   Any other stride (14x14 patch embeds, 3x3 stride 2), and 1x1 with many output channels:
+//     im2col of one kc x nc panel at a time over the pixels of the whole batch, never of a
+//     whole image (conv_im2col.cpp).
 //   Transposed k x k, stride k: one matmul over pixels, then a scatter into the k x k blocks.
 // This file checks arguments and holds the entry points.
 #include <algorithm>
@@ -19,6 +20,11 @@ namespace {
 
 // Weights are packed once per call when they fit this many floats, else block by block.
 constexpr size_t kPrepackLimit = size_t(16) << 20;
+// 1x1 convolutions with at least this many output channels pack B (conv_im2col.cpp) instead
+// of reading it in place: one copy of the input, then GEMM-rate tiles. Measured (AVX2, one
+// thread, shared machine, ranges over runs): 256 -> 256 at 160x288 24-49 -> 46-66 GFLOP/s;
+// with 32 outputs (128 -> 32) the copy costs more than it saves (30-37 -> 27-33).
+constexpr int64_t kPackPointwiseCout = 128;
 
 void check_conv(const Conv2dShape& s, const float* in, const void* w, DType wtype, float* out) {
     if (s.batch < 0 || s.cin < 1 || s.h < 1 || s.w < 1 || s.cout < 1 || s.kh < 1 || s.kw < 1)
@@ -61,7 +67,7 @@ void conv2d(const Conv2dShape& s, const float* in, const void* w, DType wtype, c
     const gemm::Kernel kern = gemm::active_kernel(s.cin * s.kh * s.kw, wtype);
     const int nth = std::max(1, threads());
     const conv::WeightOperand wt(kern, nth, w, wtype, s.cout, s.cin * s.kh * s.kw);
-    if (s.stride_h == 1 && s.stride_w == 1)
+    if (s.stride_h == 1 && s.stride_w == 1 && !(conv::pointwise(s) && s.cout >= kPackPointwiseCout))
         conv::conv_stride1(s, in, wt, bias, out, kern, nth, epi);
     else
         conv::conv_im2col(s, in, wt, bias, out, kern, nth, epi);

@@ -1,12 +1,19 @@
 // Convolution of any stride through im2col: the GEMM's B panel (kc rows of k = (ci, ky, kx) by
 // nc output pixels of the whole batch) is gathered from the image one panel at a time, so the
 // buffer stays kc x nc however large the images are. Used for the 14x14 stride-14 patch
-// embeds and the 3x3 stride-2 convolutions, where the many output channels amortise the gather.
+// embeds, the 3x3 stride-2 convolutions and wide 1x1s, where the many output channels amortise
+// the gather.
 #include <algorithm>
+#include <cstring>
 
 #include "conv_impl.h"
 
 namespace dd::cpu::conv {
+
+bool pointwise(const Conv2dShape& s) {
+    return s.kh == 1 && s.kw == 1 && s.stride_h == 1 && s.stride_w == 1 && s.pad_h == 0 && s.pad_w == 0;
+}
+
 namespace {
 
 // B for pixels [first, first + n) of the whole batch, in im2col order k = (ci, ky, kx).
@@ -19,6 +26,19 @@ public:
 protected:
     void pack_strip(int64_t j0, int64_t k0, int64_t kc, float* dst, float*) const override {
         const int64_t oh = s_.out_h(), ow = s_.out_w(), hw = s_.h * s_.w;
+        if (pointwise(s_)) {
+            // Pixels of one image: row k of the strip is a piece of channel plane k0 + k.
+            const int64_t p = first_ + j0, img = p / hw, pix = p - img * hw;
+            const int have = int(std::min<int64_t>({nr_, n_ - j0, hw - pix}));
+            if (have == std::min<int64_t>(nr_, n_ - j0)) {
+                const float* src = in_ + (img * s_.cin + k0) * hw + pix;
+                for (int64_t k = 0; k < kc; ++k, dst += nr_, src += hw) {
+                    std::memcpy(dst, src, size_t(have) * sizeof(float));
+                    std::memset(dst + have, 0, size_t(nr_ - have) * sizeof(float));
+                }
+                return;
+            }
+        }
         const float* base[64];
         int64_t iy0[64], ix0[64];
         const int have = int(std::min<int64_t>(nr_, n_ - j0));

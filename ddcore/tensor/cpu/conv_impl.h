@@ -18,7 +18,11 @@ struct WeightOperand {
 // Stride 1 in both directions: B read straight from the image (conv_stride1.cpp).
 void conv_stride1(const Conv2dShape& s, const float* in, const WeightOperand& wt,
                   const float* bias, float* out, const gemm::Kernel& kern, int nth, const Epilogue* epi);
-// Any stride: im2col one panel at a time (conv_im2col.cpp).
+// 1x1, stride 1, no padding: the input is already the B matrix (channels x pixels), packed by
+// plain copies.
+bool pointwise(const Conv2dShape& s);
+// Any stride, and 1x1 with many outputs (read in place, each k of a tile is another channel
+// plane, hundreds of KB apart): im2col one panel at a time.
 void conv_im2col(const Conv2dShape& s, const float* in, const WeightOperand& wt,
                  const float* bias, float* out, const gemm::Kernel& kern, int nth, const Epilogue* epi);
 
