@@ -64,6 +64,14 @@ foreach(src ${DD_CORE_SOURCES})
   endif()
 endforeach()
 
+# The int8 GEMM's VNNI kernel (vpdpbusd) alone gets AVX-512 VNNI: the dispatcher runs it only
+# where cpuid reports VNNI, and no other file may let the compiler emit VNNI instructions.
+foreach(src ${DD_CORE_BUILD_SOURCES})
+  if(src MATCHES "/qgemm_avx512\\.cpp$")
+    set_property(SOURCE ${src} APPEND PROPERTY COMPILE_OPTIONS -mavx512vnni)
+  endif()
+endforeach()
+
 # The K-quant dequantizers, scalar and SIMD, must round alike (byte-exact tests): no fused
 # multiply-subtract on either side, whatever the target's FMA.
 foreach(src ${DD_CORE_BUILD_SOURCES})

@@ -1,5 +1,8 @@
 // Run-time choice of the SIMD path and the OpenMP thread count.
 #include <omp.h>
+#if defined(DD_ARCH_X86)
+#include <cpuid.h>
+#endif
 
 #include <cstdlib>
 #include <cstring>
@@ -27,6 +30,18 @@ static bool cpu_has(Isa isa) {
 
 bool isa_supported(Isa isa) { return cpu_has(isa); }
 
+// CPUID.(EAX=7, ECX=0):ECX bit 11 is AVX512_VNNI. It uses the zmm state, whose OS support
+// cpu_has(Avx512) has checked (GCC's __builtin_cpu_supports tests XCR0 for AVX-512).
+bool vnni_supported() {
+#if defined(DD_ARCH_X86)
+    unsigned eax = 0, ebx = 0, ecx = 0, edx = 0;
+    if (!__get_cpuid_count(7, 0, &eax, &ebx, &ecx, &edx)) return false;
+    return ((ecx >> 11) & 1u) != 0 && cpu_has(Isa::Avx512);
+#else
+    return false;
+#endif
+}
+
 const char* isa_name(Isa isa) {
     switch (isa) {
     case Isa::Scalar: return "scalar";
@@ -51,8 +66,20 @@ Isa best_isa() {
 
 static Isa g_isa = best_isa();
 static int g_threads = 0;
+// DD_VNNI=0 keeps the AVX-512 int8 GEMM on its AVX-512BW kernel (to compare the two).
+static bool g_vnni = [] {
+    const char* env = std::getenv("DD_VNNI");
+    return vnni_supported() && !(env && std::strcmp(env, "0") == 0);
+}();
 
 Isa active_isa() { return g_isa; }
+
+bool vnni_enabled() { return g_vnni; }
+bool vnni_active() { return g_vnni && g_isa == Isa::Avx512; }
+void set_vnni(bool on) {
+    if (on && !vnni_supported()) fail("AVX-512 VNNI is not available on this CPU or build");
+    g_vnni = on;
+}
 
 void set_isa(Isa isa) {
     if (!cpu_has(isa)) fail("SIMD path '%s' is not available on this CPU or build", isa_name(isa));

@@ -17,6 +17,17 @@ Isa active_isa();                 // what kernels use now
 void set_isa(Isa isa);            // force a path (tests); throws dd::Error if unsupported
 const char* isa_name(Isa isa);
 
+// AVX-512 VNNI (vpdpbusd): an extension within the Avx512 level, detected at run time (cpuid),
+// that the int8 GEMM uses when present. vnni_enabled(): the CPU has it (with the Avx512 level)
+// and it is not turned off (env DD_VNNI=0 at start-up, or set_vnni(false)); vnni_active():
+// enabled and active_isa() is Avx512 (so DD_ISA=avx2 / set_isa(Avx2) turns it off too).
+bool vnni_supported();
+bool vnni_enabled();
+bool vnni_active();
+void set_vnni(bool on);           // tests, benchmarks; throws dd::Error for on without support
+// The int8 GEMM micro-kernel matmul runs now: "avx512-vnni", "avx512bw", "avx2", "neon", "scalar".
+const char* int8_kernel_name();
+
 void set_threads(int n);          // n <= 0: all cores
 int threads();
 

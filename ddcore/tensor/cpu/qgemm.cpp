@@ -26,11 +26,12 @@ namespace {
 constexpr int64_t kRowBlock = 64;     // rows per work item: their codes (64 x K bytes) stay in L2
 constexpr int64_t kChunkCols = 256;   // columns per work item
 
+} // namespace
+
 Kernel active_kernel() {
     switch (active_isa()) {
 #if defined(DD_ARCH_X86)
-    // No AVX-512 kernel yet: AVX-512 machines run the AVX2 one (a subset they all have).
-    case Isa::Avx512:
+    case Isa::Avx512: return vnni_active() ? kernel_avx512_vnni() : kernel_avx512bw();
     case Isa::Avx2: return kernel_avx2();
 #endif
 #if defined(DD_ARCH_ARM64)
@@ -40,18 +41,26 @@ Kernel active_kernel() {
     }
 }
 
-} // namespace
-
-// Where the int8 path is measured faster than dequantize-to-f32 (docs/quantization.md, Kernels):
-// every block type on AVX2. Not yet on AVX-512 (its f32 GEMM is twice as wide as the AVX2 int8
-// kernel it would run) or NEON: unmeasured there, so the f32 path stays. Scalar: reference only.
+// Where the int8 path is (or should be) faster than dequantize-to-f32 (docs/quantization.md,
+// Kernels). AVX2: every block type, measured. AVX-512 with VNNI: every block type, TO BE
+// CONFIRMED BY MEASUREMENT (not yet measured): one vpdpbusd does 64 multiply-adds where one
+// f32 FMA does 16, and the per-sub-block f32 scaling costs 4 operations per 8 (sub-blocks of
+// 32) or 4 (Q6_K's 16) vpdpbusd, so even at half the FMA issue rate it should stay ahead.
+// AVX-512 without VNNI (the vpmaddubsw kernel): f32, unmeasured. NEON: f32, unmeasured.
+// Scalar: reference only. set_weight_path overrides the rule.
 bool faster_than_f32(Isa isa, DType t) {
     Format f;
     if (!has_format(t, &f)) return false;
-    return isa == Isa::Avx2;
+    switch (isa) {
+    case Isa::Avx2: return true;
+    case Isa::Avx512: return vnni_enabled();
+    default: return false;
+    }
 }
 
 } // namespace qgemm
+
+const char* int8_kernel_name() { return qgemm::active_kernel().name; }
 
 bool int8_matmul_used(DType t, int64_t M) {
     qgemm::Format f;
@@ -81,13 +90,14 @@ void matmul(int64_t M, int64_t N, int64_t K, const float* x, int64_t ldx, const 
     auto* wp = reinterpret_cast<uint8_t*>(gemm::thread_buffer(gemm::Slot::QWeights, w_bytes / 4 + 16));
     auto* aq = reinterpret_cast<int8_t*>(gemm::thread_buffer(gemm::Slot::QActs, aq_bytes / 4 + 16));
     float* as = gemm::thread_buffer(gemm::Slot::QActScales, size_t(M) * size_t(2 * nsub));
+    auto* ai = reinterpret_cast<int32_t*>(gemm::thread_buffer(gemm::Slot::QActSums, size_t(M) * size_t(nsub)));
     const size_t scratch_n = pack_scratch_floats(K, k.width);
     float* scratch = gemm::thread_buffer(gemm::Slot::PrepackScratch, size_t(nth) * scratch_n);
 
     const int64_t row_blocks = (M + kRowBlock - 1) / kRowBlock;
     const int64_t chunk_groups = std::max<int64_t>(k.gr, kChunkCols / k.width / k.gr * k.gr);
     const int64_t chunks = (groups + chunk_groups - 1) / chunk_groups;
-    const Acts acts{aq, K, as, 2 * nsub};
+    const Acts acts{aq, K, as, 2 * nsub, ai, nsub};
 
 #pragma omp parallel num_threads(nth) if (nth > 1)
     {
@@ -97,7 +107,7 @@ void matmul(int64_t M, int64_t N, int64_t K, const float* x, int64_t ldx, const 
             pack_weights(t, w, dtype_row_bytes(t, K), N, K, k.width, g, g + 1, wp + g * gb, own);
 #pragma omp for schedule(static) nowait
         for (int64_t m = 0; m < M; ++m)
-            quantize_row_q8(x + m * ldx, K, f.sub, aq + m * K, as + m * 2 * nsub);
+            quantize_row_q8(x + m * ldx, K, f.sub, aq + m * K, as + m * 2 * nsub, ai + m * nsub);
 #pragma omp barrier
 #pragma omp for schedule(dynamic, 1)
         for (int64_t item = 0; item < row_blocks * chunks; ++item) {
@@ -113,7 +123,8 @@ void matmul(int64_t M, int64_t N, int64_t K, const float* x, int64_t ldx, const 
                 tl.cols = int(std::min<int64_t>(int64_t(tl.groups) * k.width, N - g * k.width));
                 for (int64_t i = i0; i < i1; i += k.mr) {
                     tl.rows = int(std::min<int64_t>(k.mr, i1 - i));
-                    tl.a = Acts{acts.q + i * acts.ldq, acts.ldq, acts.s + i * acts.lds, acts.lds};
+                    tl.a = Acts{acts.q + i * acts.ldq, acts.ldq, acts.s + i * acts.lds, acts.lds,
+                                acts.sum + i * acts.ldsum, acts.ldsum};
                     tl.y = y + i * ldy + g * k.width;
                     tl.ldy = ldy;
                     k.tile(tl, f.sub, f.signed_q);

@@ -27,16 +27,20 @@ struct Format {
 bool has_format(DType t, Format* f);
 
 // Quantized activations of M rows: row m's codes at q + m * ldq (K bytes, ldq >= K), its
-// per-sub-block pairs (da_s, da_s * sum qa) at s + m * lds (2 floats per sub-block).
+// per-sub-block pairs (da_s, da_s * sum qa) at s + m * lds (2 floats per sub-block), and the
+// integer sums sum qa per sub-block at sum + m * ldsum (the AVX-512 VNNI kernel's offset
+// correction for signed weight codes; other kernels ignore them).
 struct Acts {
     const int8_t* q;
     int64_t ldq;
     const float* s;
     int64_t lds;
+    const int32_t* sum;
+    int64_t ldsum;
 };
 // Quantizes one row of K floats (K a multiple of 32): codes into q, pairs for sub-blocks of
-// `sub` values into s.
-void quantize_row_q8(const float* x, int64_t K, int sub, int8_t* q, float* s);
+// `sub` values into s, and (if isum is not null) the integer code sums per sub-block into isum.
+void quantize_row_q8(const float* x, int64_t K, int sub, int8_t* q, float* s, int32_t* isum = nullptr);
 
 // Pre-arranged weights: columns in groups of `width`; group g starts at data + g * group_bytes
 // and holds, per sub-block s, the codes as S/4 steps of [width columns][4 consecutive k]
@@ -74,15 +78,21 @@ struct Kernel {
     int mr, gr;       // register tile: mr rows x gr groups
     // Sub-blocks of 32 or 16 (Format::sub), signed or unsigned codes; must not throw.
     void (*tile)(const Tile& t, int sub, bool signed_q);
+    const char* name; // "avx512-vnni", "avx2", ... (dd-bench, test messages)
 };
 
 // y = x W^T + bias with W of a type that has_format; arguments checked by cpu::matmul.
 void matmul(int64_t M, int64_t N, int64_t K, const float* x, int64_t ldx, const void* w, DType t,
             const float* bias, float* y, int64_t ldy);
 
+// The kernel matmul runs now (active ISA; on Avx512 the VNNI one where vnni_active()).
+Kernel active_kernel();
+
 Kernel kernel_scalar();
 #if defined(DD_ARCH_X86)
 Kernel kernel_avx2();
+Kernel kernel_avx512_vnni();  // qgemm_avx512.cpp: vpdpbusd (AVX-512 VNNI)
+Kernel kernel_avx512bw();     // qgemm_bw_avx512.cpp: vpmaddubsw + vpmaddwd on zmm (AVX-512BW)
 #endif
 #if defined(DD_ARCH_ARM64)
 Kernel kernel_neon();

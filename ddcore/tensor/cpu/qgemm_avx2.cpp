@@ -124,6 +124,6 @@ void tile(const Tile& t, int sub, bool signed_q) {
 
 } // namespace
 
-Kernel kernel_avx2() { return Kernel{kWidth, kMr, kGr, tile}; }
+Kernel kernel_avx2() { return Kernel{kWidth, kMr, kGr, tile, "avx2"}; }
 
 } // namespace dd::cpu::qgemm

@@ -77,6 +77,6 @@ void tile(const Tile& t, int sub, bool signed_q) {
 
 } // namespace
 
-Kernel kernel_neon() { return Kernel{kWidth, kMr, kGr, tile}; }
+Kernel kernel_neon() { return Kernel{kWidth, kMr, kGr, tile, "neon"}; }
 
 } // namespace dd::cpu::qgemm

@@ -21,7 +21,7 @@ bool has_format(DType t, Format* f) {
     }
 }
 
-void quantize_row_q8(const float* x, int64_t K, int sub, int8_t* q, float* s) {
+void quantize_row_q8(const float* x, int64_t K, int sub, int8_t* q, float* s, int32_t* isum) {
     for (int64_t b = 0; b < K; b += 32, x += 32, q += 32) {
         float amax = 0;
         for (int k = 0; k < 32; ++k) amax = std::max(amax, std::fabs(x[k]));
@@ -35,6 +35,7 @@ void quantize_row_q8(const float* x, int64_t K, int sub, int8_t* q, float* s) {
             for (int k = h; k < h + sub; ++k) sum += q[k];
             s[0] = d;
             s[1] = d * float(sum);
+            if (isum) *isum++ = sum;
         }
     }
 }

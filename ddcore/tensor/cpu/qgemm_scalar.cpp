@@ -33,6 +33,6 @@ void tile(const Tile& t, int sub, bool signed_q) {
 
 } // namespace
 
-Kernel kernel_scalar() { return Kernel{kWidth, kMr, kGr, tile}; }
+Kernel kernel_scalar() { return Kernel{kWidth, kMr, kGr, tile, "scalar"}; }
 
 } // namespace dd::cpu::qgemm
