@@ -10,7 +10,7 @@ void dequantize_row_simd(DType t, const void* src, float* y, int64_t n) {
     dequant_k::Table tab{nullptr, nullptr, nullptr};
     switch (active_isa()) {
 #if defined(DD_ARCH_X86)
-    case Isa::Avx512:  // no AVX-512 version: the AVX2 one runs on every AVX-512 CPU
+    case Isa::Avx512: tab = dequant_k::table_avx512(); break;
     case Isa::Avx2: tab = dequant_k::table_avx2(); break;
 #endif
 #if defined(DD_ARCH_ARM64)

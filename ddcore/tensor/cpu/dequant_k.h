@@ -20,6 +20,7 @@ struct Table {
 };
 #if defined(DD_ARCH_X86)
 Table table_avx2();
+Table table_avx512();
 #endif
 #if defined(DD_ARCH_ARM64)
 Table table_neon();
