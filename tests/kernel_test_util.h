@@ -57,12 +57,39 @@ inline std::vector<dd::cpu::Isa> available_isas() {
     return v;
 }
 
-// Restores the ISA and thread count a test changed.
+// Every int8 GEMM kernel this machine can run: one per ISA, and on AVX-512 both the VNNI
+// kernel (where the CPU has VNNI) and the AVX-512BW one (vnni off).
+struct Int8Path {
+    dd::cpu::Isa isa;
+    bool vnni;
+    const char* kernel;  // what cpu::int8_kernel_name() must report on it
+};
+inline std::vector<Int8Path> available_int8_paths() {
+    std::vector<Int8Path> v;
+    for (dd::cpu::Isa i : available_isas()) {
+        if (i == dd::cpu::Isa::Avx512) {
+            if (dd::cpu::vnni_supported()) v.push_back({i, true, "avx512-vnni"});
+            v.push_back({i, false, "avx512bw"});
+        } else {
+            v.push_back({i, false, dd::cpu::isa_name(i)});
+        }
+    }
+    return v;
+}
+// Selects a path (ISA and VNNI switch).
+inline void use(const Int8Path& p) {
+    dd::cpu::set_isa(p.isa);
+    dd::cpu::set_vnni(p.vnni);
+}
+
+// Restores the ISA, VNNI switch and thread count a test changed.
 struct CpuStateGuard {
     dd::cpu::Isa isa = dd::cpu::active_isa();
+    bool vnni = dd::cpu::vnni_enabled();
     int threads = dd::cpu::threads();
     ~CpuStateGuard() {
         dd::cpu::set_isa(isa);
+        dd::cpu::set_vnni(vnni);
         dd::cpu::set_threads(threads);
     }
 };

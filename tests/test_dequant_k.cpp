@@ -1,5 +1,6 @@
 // The SIMD K-quant dequantizers (tensor/cpu/dequant_k.h) against the scalar reference
-// (dequantize_row), bit for bit, on every path this machine has: random bytes for whole
+// (dequantize_row), bit for bit, on every path this machine has (AVX-512, AVX2, NEON; a
+// missing AVX-512 is reported by a doctest MESSAGE): random bytes for whole
 // super-blocks (so every code, scale and min appears), and super-block scales forced to the
 // extremes of fp16 (largest, smallest subnormal, zero, negative, infinity).
 #include <doctest/doctest.h>
@@ -61,6 +62,8 @@ void check_type(DType t, std::mt19937& rng) {
 
 TEST_CASE("SIMD k-quant dequantizers are byte-exact with the scalar ones") {
     kt::CpuStateGuard guard;
+    if (!cpu::isa_supported(cpu::Isa::Avx512))
+        MESSAGE("no AVX-512 on this CPU: the AVX-512 K-quant dequantizers are NOT tested here");
     for (cpu::Isa isa : kt::available_isas()) {
         cpu::set_isa(isa);
         std::mt19937 rng(2024);

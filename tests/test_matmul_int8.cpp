@@ -8,11 +8,19 @@
 //      |y_int8 - y_f32| <= sum_b amax_b/254 * sum_{k in b} |w_k| (+ the f32 tolerance); and the
 //      RMS difference must stay below 1% of the RMS output (it is ~0.3% for uniform inputs);
 //  (c) odd shapes: M = 1, M and N off the tile sizes, K of one block (32; 256 for K-quants),
-//      strided rows of x and y, several row blocks and column chunks.
+//      strided rows of x and y, several row blocks and column chunks; and a grid of M and N
+//      around every kernel's register tile (AVX2 3 x 16, AVX-512 6 x 32 in groups of 16, NEON
+//      4 x 8, scalar 4 x 8), so every row-tail instantiation and column mask is run;
+//  (d) raw random codes (every code value, Q8_0's -128 included, which quantize_row never
+//      writes), for the signed / offset paths.
+// Paths: every ISA this machine has; on AVX-512 both the VNNI kernel (vpdpbusd, if the CPU has
+// VNNI) and the AVX-512BW one. Paths the CPU lacks are reported (MESSAGE) as not tested.
 #include <doctest/doctest.h>
 
 #include <algorithm>
 #include <cmath>
+#include <cstddef>
+#include <cstring>
 #include <random>
 #include <string>
 #include <vector>
@@ -51,11 +59,37 @@ std::vector<double> q8_values(const float* x, int64_t K, std::vector<double>* bl
     return v;
 }
 
-void check(std::mt19937& rng, DType type, const Shape& s) {
+// Weight rows of random bytes (every code value appears), with the fp16 scale fields set to
+// finite values of either sign.
+kt::Weights raw_weights(std::mt19937& rng, DType type, int64_t rows, int64_t cols) {
+    kt::Weights w{type, rows, cols, {}, {}};
+    const size_t rb = dtype_row_bytes(type, cols), bb = dtype_traits(type).block_bytes;
+    w.bytes.resize(rb * size_t(rows) + 1);
+    std::uniform_int_distribution<int> byte(0, 255);
+    for (auto& b : w.bytes) b = static_cast<unsigned char>(byte(rng));
+    std::vector<size_t> fp16;  // offsets of the fp16 fields in a block
+    switch (type) {
+    case DType::Q6_K: fp16 = {offsetof(BlockQ6_K, d)}; break;
+    case DType::Q4_0: case DType::Q5_0: case DType::Q8_0: fp16 = {0}; break;
+    default: fp16 = {0, 2}; break;  // d and m / dmin
+    }
+    std::uniform_real_distribution<float> scale(-0.02f, 0.02f);
+    for (size_t b = 0; b + bb <= rb * size_t(rows); b += bb)
+        for (size_t off : fp16) {
+            const uint16_t h = fp32_to_fp16(scale(rng));
+            std::memcpy(&w.bytes[b + off], &h, 2);
+        }
+    w.values.resize(size_t(rows * cols));
+    for (int64_t r = 0; r < rows; ++r)
+        dequantize_row(type, &w.bytes[size_t(r) * rb], &w.values[size_t(r * cols)], cols);
+    return w;
+}
+
+void check(std::mt19937& rng, DType type, const Shape& s, bool raw = false) {
     const int64_t ldx = s.K + s.ldx_extra, ldy = s.N + s.ldy_extra;
     const std::vector<float> x = kt::random_floats(rng, size_t(s.M * ldx));
     const std::vector<float> bias = kt::random_floats(rng, size_t(s.N));
-    const kt::Weights w = kt::make_weights(rng, type, s.N, s.K);
+    const kt::Weights w = raw ? raw_weights(rng, type, s.N, s.K) : kt::make_weights(rng, type, s.N, s.K);
     std::vector<float> y(size_t(s.M * ldy), -7.0f), yf(size_t(s.M * s.N));
 
     cpu::set_weight_path(cpu::WeightPath::Int8);
@@ -92,13 +126,16 @@ void check(std::mt19937& rng, DType type, const Shape& s) {
     }
     const std::string where = "M " + std::to_string(s.M) + " N " + std::to_string(s.N) + " K " +
                               std::to_string(s.K) + " ldx " + std::to_string(ldx) + " " +
-                              dtype_name(type) + " isa " + cpu::isa_name(cpu::active_isa()) +
+                              dtype_name(type) + (raw ? " (raw codes)" : "") + " isa " +
+                              cpu::isa_name(cpu::active_isa()) + " kernel " + cpu::int8_kernel_name() +
                               " threads " + std::to_string(cpu::threads());
     const double ea = kt::worst_relative_error(got, want, scale);
     CHECK_MESSAGE(ea <= 1e-5, where << ": (a) vs double of quantized operands " << ea);
     CHECK_MESSAGE(worst_b <= 1.0, where << ": (b) vs dequantize-then-f32, share of the bound " << worst_b);
     const double rms = std::sqrt(sq_diff / std::max(sq_out, 1e-30));
-    CHECK_MESSAGE(rms <= 0.01, where << ": (b) RMS difference / RMS output " << rms);
+    // A statistic: meaningful over many outputs only (a handful can pass 1 % by chance; the
+    // rigorous bound above holds for every one).
+    if (s.M * s.N >= 64) CHECK_MESSAGE(rms <= 0.01, where << ": (b) RMS difference / RMS output " << rms);
 }
 
 std::vector<Shape> shapes_for(DType t) {
@@ -111,17 +148,73 @@ std::vector<Shape> shapes_for(DType t) {
     };
 }
 
+// Says which kernels this machine cannot test (doctest MESSAGE: shown, not a failure).
+void report_untested() {
+    if (!cpu::isa_supported(cpu::Isa::Avx512))
+        MESSAGE("no AVX-512 on this CPU: the avx512-vnni and avx512bw int8 kernels are NOT tested here");
+    else if (!cpu::vnni_supported())
+        MESSAGE("no AVX-512 VNNI on this CPU: the avx512-vnni int8 kernel is NOT tested here");
+}
+
+// Selects path p and checks that matmul runs the kernel it stands for.
+void use_checked(const kt::Int8Path& p) {
+    kt::use(p);
+    REQUIRE_MESSAGE(std::string(cpu::int8_kernel_name()) == p.kernel,
+                    "isa " << cpu::isa_name(p.isa) << " runs " << cpu::int8_kernel_name() << ", want " << p.kernel);
+}
+
 } // namespace
 
 TEST_CASE("int8 matmul: every block type and path against both references, odd shapes") {
     PathGuard guard;
-    for (cpu::Isa isa : kt::available_isas()) {
-        cpu::set_isa(isa);
+    report_untested();
+    for (const kt::Int8Path& p : kt::available_int8_paths()) {
+        use_checked(p);
         for (int nth : {1, 2}) {
             cpu::set_threads(nth);
             std::mt19937 rng(4242);
             for (DType t : kTypes)
                 for (const Shape& s : shapes_for(t)) check(rng, t, s);
+        }
+    }
+}
+
+TEST_CASE("int8 matmul: M and N around every register tile's edges") {
+    PathGuard guard;
+    report_untested();
+    // Q8_0 (signed codes), Q4_1 (unsigned, sub-blocks of 32), Q6_K (sub-blocks of 16): the three
+    // instantiations of every kernel.
+    const DType types[] = {DType::Q8_0, DType::Q4_1, DType::Q6_K};
+    const int64_t ms[] = {1, 2, 3, 4, 5, 6, 7, 11, 12, 13, 63, 64, 65, 71};
+    const int64_t ns[] = {1, 7, 8, 9, 15, 16, 17, 31, 32, 33, 47, 48, 49, 63, 64, 65, 255, 257};
+    for (const kt::Int8Path& p : kt::available_int8_paths()) {
+        use_checked(p);
+        cpu::set_threads(1);
+        std::mt19937 rng(99);
+        for (DType t : types) {
+            const int64_t b = kt::block_of(t) == 256 ? 256 : 32;
+            for (int64_t m : ms)
+                for (int64_t n : ns) {
+                    if (m > 13 && n < 255 && n != 33) continue;  // row blocks: a few columns suffice
+                    check(rng, t, {m, n, t == DType::Q6_K ? b : 2 * b, int(m % 3), int(n % 2)});
+                }
+        }
+    }
+}
+
+TEST_CASE("int8 matmul: raw random codes, every code value (Q8_0's -128 too)") {
+    PathGuard guard;
+    report_untested();
+    for (const kt::Int8Path& p : kt::available_int8_paths()) {
+        use_checked(p);
+        for (int nth : {1, 2}) {
+            cpu::set_threads(nth);
+            std::mt19937 rng(31337);
+            for (DType t : kTypes) {
+                const int64_t b = kt::block_of(t) == 256 ? 256 : 32;
+                check(rng, t, {13, 45, 4 * b, 1, 0}, true);
+                check(rng, t, {7, 33, b, 0, 3}, true);
+            }
         }
     }
 }
@@ -158,6 +251,8 @@ TEST_CASE("int8 matmul: the Auto path matches the forced one where it is chosen"
     std::mt19937 rng(11);
     const int64_t M = 40, N = 24, K = 256;
     const std::vector<float> x = kt::random_floats(rng, size_t(M * K));
+    for (const kt::Int8Path& p : kt::available_int8_paths()) {
+    use_checked(p);
     for (DType t : kTypes) {
         const kt::Weights w = kt::make_weights(rng, t, N, K);
         std::vector<float> ya(size_t(M * N)), yi(size_t(M * N));
@@ -166,6 +261,48 @@ TEST_CASE("int8 matmul: the Auto path matches the forced one where it is chosen"
         cpu::matmul(M, N, K, x.data(), K, w.bytes.data(), t, nullptr, ya.data(), N);
         cpu::set_weight_path(int8 ? cpu::WeightPath::Int8 : cpu::WeightPath::Dequant);
         cpu::matmul(M, N, K, x.data(), K, w.bytes.data(), t, nullptr, yi.data(), N);
-        CHECK_MESSAGE(ya == yi, std::string(dtype_name(t)));
+        CHECK_MESSAGE(ya == yi, std::string(dtype_name(t)) << " kernel " << p.kernel);
     }
+    }
+}
+
+TEST_CASE("int8 matmul: the Auto rule per ISA (docs/quantization.md, Kernels)") {
+    PathGuard guard;
+    cpu::set_weight_path(cpu::WeightPath::Auto);
+    for (const kt::Int8Path& p : kt::available_int8_paths()) {
+        use_checked(p);
+        // AVX2: measured faster for every block type; AVX-512: with VNNI only (to be confirmed
+        // by measurement); elsewhere the f32 path. Never below 8 rows, never for float types.
+        const bool want = p.isa == cpu::Isa::Avx2 || (p.isa == cpu::Isa::Avx512 && p.vnni);
+        for (DType t : kTypes) {
+            CHECK_MESSAGE(cpu::int8_matmul_used(t, 64) == want, dtype_name(t) << " kernel " << p.kernel);
+            CHECK(!cpu::int8_matmul_used(t, 7));
+        }
+        CHECK(!cpu::int8_matmul_used(DType::F16, 64));
+        cpu::set_weight_path(cpu::WeightPath::Int8);
+        CHECK(cpu::int8_matmul_used(DType::Q4_K, 1));
+        cpu::set_weight_path(cpu::WeightPath::Dequant);
+        CHECK(!cpu::int8_matmul_used(DType::Q4_K, 64));
+        cpu::set_weight_path(cpu::WeightPath::Auto);
+    }
+}
+
+TEST_CASE("int8 matmul: VNNI switch and DD_ISA-style capping") {
+    kt::CpuStateGuard guard;
+    if (cpu::vnni_supported()) {
+        cpu::set_vnni(true);
+        cpu::set_isa(cpu::Isa::Avx512);
+        CHECK(cpu::vnni_active());
+        CHECK(std::string(cpu::int8_kernel_name()) == "avx512-vnni");
+        cpu::set_isa(cpu::Isa::Avx2);  // a cap below AVX-512 turns VNNI off with it
+        CHECK(!cpu::vnni_active());
+        CHECK(std::string(cpu::int8_kernel_name()) == "avx2");
+    } else {
+        CHECK_THROWS(cpu::set_vnni(true));
+        CHECK(!cpu::vnni_active());
+    }
+    cpu::set_vnni(false);
+    CHECK(!cpu::vnni_active());
+    cpu::set_isa(cpu::Isa::Scalar);
+    CHECK(std::string(cpu::int8_kernel_name()) == "scalar");
 }
