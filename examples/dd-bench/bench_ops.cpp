@@ -108,6 +108,10 @@ int bench_ops(const std::vector<std::string>& args) {
     const cpu::Isa isa = cpu::active_isa();
     std::printf("dd-bench ops: isa %s, %.0f MHz nominal, est. f32 peak %.1f GFLOP/s per core%s\n", cpu::isa_name(isa),
                 cpu_mhz(), peak_gflops_per_core(isa), full ? "" : " (reduced shapes; --full for the real ones)");
+    // The int8 rows run this micro-kernel (avx512-vnni where the CPU has VNNI; DD_VNNI=0 or
+    // --isa avx2 select the others).
+    std::printf("int8 kernel: %s%s\n", cpu::int8_kernel_name(),
+                cpu::vnni_supported() && !cpu::vnni_enabled() ? " (VNNI turned off: DD_VNNI=0)" : "");
     std::vector<Row> rows;
 
     // The ViT-G linear shapes: qkv (K 1536 -> N 4608) and SwiGLU w3 (K 4096 -> N 1536), over
