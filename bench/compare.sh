@@ -65,15 +65,6 @@ fi
 export OMP_NUM_THREADS=$threads
 total=$((warmup + runs))
 
-echo "== PyTorch: bench/pytorch_bench.py, same weights, clip and threads (load average $(cut -d' ' -f1-3 /proc/loadavg))" >&2
-da3_arg=()
-[ -n "$da3" ] && da3_arg=(--da3 "$da3")
-"$python" "$here/pytorch_bench.py" --upstream "$upstream" "${da3_arg[@]}" --model "$model" \
-  --frames "$frames" --views "$views" --threads "$threads" --warmup "$warmup" --runs "$runs" \
-  "${pt_device[@]}" --json "$logs/pytorch.json" >"$logs/pytorch.out" 2>"$logs/pytorch.err" \
-  || { cat "$logs/pytorch.err" >&2; die "pytorch_bench.py failed"; }
-grep -v '^\[INFO' "$logs/pytorch.err" >&2 || true
-
 echo "== drivingdepth.cpp: dd-bench model --backend $backend, $frames x $views, $threads threads, $warmup warm-up + $runs timed (load average $(cut -d' ' -f1-3 /proc/loadavg))" >&2
 # (bash's `time` gives the process's CPU seconds, load and warm-up included: a rough check of
 # how much CPU the run got on a busy machine)
@@ -85,6 +76,14 @@ fi
 cat "$logs/dd-bench.txt" >&2
 cut -d' ' -f1 /proc/loadavg >"$logs/loadavg-after"
 
+echo "== PyTorch: bench/pytorch_bench.py, same weights, clip and threads (load average $(cut -d' ' -f1-3 /proc/loadavg))" >&2
+da3_arg=()
+[ -n "$da3" ] && da3_arg=(--da3 "$da3")
+"$python" "$here/pytorch_bench.py" --upstream "$upstream" "${da3_arg[@]}" --model "$model" \
+  --frames "$frames" --views "$views" --threads "$threads" --warmup "$warmup" --runs "$runs" \
+  "${pt_device[@]}" --json "$logs/pytorch.json" >"$logs/pytorch.out" 2>"$logs/pytorch.err" \
+  || { cat "$logs/pytorch.err" >&2; die "pytorch_bench.py failed"; }
+grep -v '^\[INFO' "$logs/pytorch.err" >&2 || true
 
 "$python" - "$logs" "$warmup" "$model" "$backend" "$precision" <<'EOF'
 import json, re, statistics, sys, os
