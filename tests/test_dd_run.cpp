@@ -31,12 +31,6 @@ namespace {
 
 std::string tiny_model() { return ddtest::build_dir() + "/gguf/drivingdepth-tiny-f32.gguf"; }
 
-std::string temp_dir() {
-    const std::string d = ddtest::make_temp_dir("run-test");
-    REQUIRE(!d.empty());
-    return d;
-}
-
 void write_text(const std::string& path, const std::string& text) { std::ofstream(path) << text; }
 
 using ddtest::write_tiny_clip;
@@ -53,7 +47,9 @@ std::vector<float> read_npy(const std::string& path, size_t n) {
 } // namespace
 
 TEST_CASE("dd-run on the tiny clip: outputs, upstream agreement, and the C API bit for bit") {
-    const std::string dir = temp_dir();
+    const ddtest::TempDir scratch("run-test");
+    REQUIRE(!scratch.path.empty());
+    const std::string& dir = scratch.path;
     write_tiny_clip(dir);
     std::string out;
     const int rc = ddtest::run_command(ddtest::tool("dd-run") + " " + dir + "/clip.json --model " + tiny_model() + " --backend cpu --threads 2", &out);
@@ -103,7 +99,9 @@ TEST_CASE("dd-run on the tiny clip: outputs, upstream agreement, and the C API b
 }
 
 TEST_CASE("dd-run without LiDAR on a model without a camera decoder explains itself (exit 3)") {
-    const std::string dir = temp_dir();
+    const ddtest::TempDir scratch("run-test");
+    REQUIRE(!scratch.path.empty());
+    const std::string& dir = scratch.path;
     write_tiny_clip(dir);
     std::string out;
     CHECK(ddtest::run_command(ddtest::tool("dd-run") + " " + dir + "/clip.json --no-lidar --quiet --model " + tiny_model(), &out) == 3);
@@ -113,7 +111,9 @@ TEST_CASE("dd-run without LiDAR on a model without a camera decoder explains its
 }
 
 TEST_CASE("dd-run bad input: one clear message naming file and field, exit 2 or 3") {
-    const std::string dir = temp_dir();
+    const ddtest::TempDir scratch("run-test");
+    REQUIRE(!scratch.path.empty());
+    const std::string& dir = scratch.path;
     const json good = write_tiny_clip(dir);
     auto run_with = [&](const json& clip, const std::string& extra = "") {
         write_text(dir + "/bad.json", clip.dump());

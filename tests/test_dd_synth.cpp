@@ -29,35 +29,23 @@ namespace fs = std::filesystem;
 
 namespace {
 
-std::string temp_dir() {
-    const std::string d = ddtest::make_temp_dir("synth-test");
-    REQUIRE(!d.empty());
-    return d;
-}
-
 constexpr int kW = 320, kH = 180, kFrames = 2;
-
-// Removes a temporary folder at exit.
-struct TempDir {
-    std::string path;
-    ~TempDir() {
-        std::error_code ec;
-        fs::remove_all(path, ec);
-    }
-};
 
 // One generated clip, shared by the test cases (generation is the slow part).
 const std::string& clip_dir() {
-    static const TempDir dir{[] {
-        const std::string d = temp_dir();
+    static const ddtest::TempDir dir("synth-test");
+    static const bool made = [] {
+        const std::string& d = dir.path;
+        REQUIRE(!d.empty());
         std::string out;
         const int rc = ddtest::run_command(ddtest::tool("dd-synth") + " --out " + d + " --width " + std::to_string(kW) + " --height " +
                                std::to_string(kH) + " --frames " + std::to_string(kFrames) + " --seed 7 --quiet",
                            &out);
         INFO(out);
         REQUIRE(rc == 0);
-        return d;
-    }()};
+        return true;
+    }();
+    (void)made;
     return dir.path;
 }
 
@@ -185,7 +173,9 @@ TEST_CASE("dd-synth: LiDAR projected by the pipeline agrees with the ground trut
 }
 
 TEST_CASE("dd-synth: the same seed gives the same bytes, another seed another street") {
-    const std::string again = temp_dir(), other = temp_dir();
+    const ddtest::TempDir again_dir("synth-test"), other_dir("synth-test");
+    REQUIRE((!again_dir.path.empty() && !other_dir.path.empty()));
+    const std::string &again = again_dir.path, &other = other_dir.path;
     std::string out;
     const std::string args = " --width " + std::to_string(kW) + " --height " + std::to_string(kH) + " --frames " +
                              std::to_string(kFrames) + " --quiet";

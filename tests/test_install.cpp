@@ -17,11 +17,6 @@
 
 namespace {
 
-std::string temp_dir() {
-    const std::string d = ddtest::make_temp_dir("install-test");
-    REQUIRE(!d.empty());
-    return d;
-}
 
 const char* kApp = R"(#include <stdio.h>
 #include <string.h>
@@ -43,7 +38,9 @@ int main(int argc, char **argv) {
 } // namespace
 
 TEST_CASE("an external C project finds the installed library with pkg-config and with CMake") {
-    const std::string tmp = temp_dir(), prefix = tmp + "/prefix", model = ddtest::build_dir() + "/gguf/drivingdepth-tiny-f32.gguf";
+    const ddtest::TempDir scratch("install-test");
+    REQUIRE(!scratch.path.empty());
+    const std::string tmp = scratch.path, prefix = tmp + "/prefix", model = ddtest::build_dir() + "/gguf/drivingdepth-tiny-f32.gguf";
     std::string out;
     REQUIRE_MESSAGE(ddtest::run_command("cmake --install " + ddtest::build_dir() + " --prefix " + prefix, &out) == 0, out);
     std::ofstream(tmp + "/app.c") << kApp;
@@ -70,7 +67,9 @@ TEST_CASE("an external C project finds the installed library with pkg-config and
 }
 
 TEST_CASE("c-embed runs on image files and writes one depth map per view") {
-    const std::string tmp = temp_dir(), model = ddtest::build_dir() + "/gguf/drivingdepth-tiny-f32.gguf";
+    const ddtest::TempDir scratch("install-test");
+    REQUIRE(!scratch.path.empty());
+    const std::string tmp = scratch.path, model = ddtest::build_dir() + "/gguf/drivingdepth-tiny-f32.gguf";
     std::vector<std::string> images;
     for (int v = 0; v < 6; ++v) {
         std::vector<uint8_t> rgb(size_t(96 * 64 * 3));

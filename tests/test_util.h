@@ -6,8 +6,10 @@
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
 #include <random>
 #include <string>
+#include <system_error>
 #include <vector>
 
 namespace ddtest {
@@ -63,10 +65,20 @@ inline int run_command(const std::string& cmd, std::string* out) {
     return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
 }
 
-// A fresh folder under /tmp; empty string if it cannot be made.
-inline std::string make_temp_dir(const std::string& tag) {
-    std::string tmpl = "/tmp/dd-" + tag + "-XXXXXX";
-    return mkdtemp(&tmpl[0]) ? tmpl : std::string();
-}
+// A fresh folder under /tmp (path empty if it cannot be made), removed with everything in it
+// when the object goes away, so test runs leave nothing behind.
+struct TempDir {
+    std::string path;
+    explicit TempDir(const std::string& tag) {
+        std::string tmpl = "/tmp/dd-" + tag + "-XXXXXX";
+        if (mkdtemp(&tmpl[0])) path = tmpl;
+    }
+    ~TempDir() {
+        std::error_code ec;
+        if (!path.empty()) std::filesystem::remove_all(path, ec);
+    }
+    TempDir(const TempDir&) = delete;
+    TempDir& operator=(const TempDir&) = delete;
+};
 
 } // namespace ddtest
