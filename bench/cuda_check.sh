@@ -4,17 +4,19 @@
 #   2. test_backend_ops: every op, every precision, CUDA against the CPU scalar reference;
 #   3. dd-parity --backend cuda (F32) and --backend cuda:bf16 on every fixture in tests/data;
 #   4. bench/compare.sh --backend cuda:bf16 (and, with --fp32, --backend cuda) on the full-size
-#      random DrivingDepth model: dd-bench and the upstream PyTorch network side by side.
+#      random DrivingDepth model: dd-bench and the upstream PyTorch network side by side. The
+#      random weights are written as BF16 (--weights f32 for F32): PyTorch loads them as fp32
+#      values and autocasts, as the upstream runner does, so both sides use the same numbers.
 # Logs go to --logs DIR (default a fresh temporary folder); the last lines are the summary.
 #
 # usage: bench/cuda_check.sh [--upstream DRIVINGDEPTH_CHECKOUT --da3 DA3_CHECKOUT] [--arch 90]
 #                            [--build DIR] [--frames T] [--views V] [--warmup W] [--runs R]
-#                            [--fp32] [--skip-tests] [--logs DIR]
+#                            [--fp32] [--weights bf16|f32] [--skip-tests] [--logs DIR]
 set -euo pipefail
 
 here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
 repo=$(cd "$here/.." && pwd)
-upstream="" da3="" arch=90 build="$repo/build-cuda" frames=4 views=6 warmup=2 runs=5 fp32=0 tests=1 logs=""
+upstream="" da3="" arch=90 build="$repo/build-cuda" frames=4 views=6 warmup=2 runs=5 fp32=0 tests=1 logs="" weights=bf16
 die() { echo "cuda_check.sh: $*" >&2; exit 2; }
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -27,12 +29,14 @@ while [ $# -gt 0 ]; do
     --warmup) warmup=$2; shift 2 ;;
     --runs) runs=$2; shift 2 ;;
     --fp32) fp32=1; shift ;;
+    --weights) weights=$2; shift 2 ;;
     --skip-tests) tests=0; shift ;;
     --logs) logs=$2; shift 2 ;;
-    -h|--help) sed -n '2,12p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,14p' "$0"; exit 0 ;;
     *) die "unknown option '$1' (see --help)" ;;
   esac
 done
+case "$weights" in bf16|f32) ;; *) die "--weights must be bf16 or f32, not '$weights'" ;; esac
 command -v nvcc >/dev/null || die "nvcc not found: the CUDA toolkit is needed to build the backend"
 logs=${logs:-$(mktemp -d "${TMPDIR:-/tmp}/dd-cuda-check.XXXXXX")}
 mkdir -p "$logs"
@@ -68,10 +72,10 @@ if [ "$tests" = 1 ]; then
   done
 fi
 
-model="${TMPDIR:-/tmp}/dd-bench-drivingdepth-giant-random-f32.gguf"
+model="${TMPDIR:-/tmp}/dd-bench-drivingdepth-giant-random-$weights.gguf"
 if [ ! -f "$model" ]; then
   t0=$(date +%s)
-  "$build/bin/dd-convert" --random --preset drivingdepth-giant-large --type f32 --out "$model" >"$logs/convert.log" 2>&1 \
+  "$build/bin/dd-convert" --random --preset drivingdepth-giant-large --type "$weights" --out "$model" >"$logs/convert.log" 2>&1 \
     || { tail "$logs/convert.log"; die "dd-convert --random failed"; }
   note "== random full-size model written in $(( $(date +%s) - t0 )) s: $model"
 fi
