@@ -1,4 +1,4 @@
-// Test helpers for files on disk: a temporary directory, raw writes, PNG/JPEG writers
+// Test helpers for image files (TempDir and raw reads/writes: test_util.h): PNG/JPEG writers
 // (stb_image_write, static so it cannot clash with ddcore) and a minimal 16-bit grey PNG encoder
 // (stb_image_write has none).
 #pragma once
@@ -22,36 +22,10 @@
 #pragma GCC diagnostic pop
 #endif
 
+#include "test_util.h"
+
 namespace ddtest {
 
-// A fresh directory under the system temp dir, removed with everything in it at scope exit
-// (kept when DD_TEST_KEEP_TMP is set).
-struct TempDir {
-    std::string path;
-    explicit TempDir(const std::string& tag = "dd") {
-        std::string tmpl = (std::filesystem::temp_directory_path() / (tag + "-XXXXXX")).string();
-        if (!mkdtemp(tmpl.data())) throw std::runtime_error("mkdtemp failed");
-        path = tmpl;
-    }
-    ~TempDir() {
-        if (std::getenv("DD_TEST_KEEP_TMP")) return;  // for inspecting what a test wrote
-        std::error_code ec;
-        std::filesystem::remove_all(path, ec);
-    }
-    std::string operator/(const std::string& name) const { return path + "/" + name; }
-};
-
-inline void write_bytes(const std::string& path, const void* data, size_t n) {
-    std::filesystem::create_directories(std::filesystem::path(path).parent_path());
-    std::ofstream f(path, std::ios::binary);
-    f.write(static_cast<const char*>(data), std::streamsize(n));
-}
-inline void write_bytes(const std::string& path, const std::vector<uint8_t>& b) { write_bytes(path, b.data(), b.size()); }
-inline void write_text(const std::string& path, const std::string& s) { write_bytes(path, s.data(), s.size()); }
-inline std::vector<uint8_t> read_bytes(const std::string& path) {
-    std::ifstream f(path, std::ios::binary);
-    return std::vector<uint8_t>((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
-}
 
 inline void write_png_rgb(const std::string& path, int w, int h, const unsigned char* rgb) {
     std::filesystem::create_directories(std::filesystem::path(path).parent_path());

@@ -31,8 +31,6 @@ namespace {
 
 std::string tiny_model() { return ddtest::build_dir() + "/gguf/drivingdepth-tiny-f32.gguf"; }
 
-void write_text(const std::string& path, const std::string& text) { std::ofstream(path) << text; }
-
 using ddtest::write_tiny_clip;
 
 std::vector<float> read_npy(const std::string& path, size_t n) {
@@ -47,7 +45,7 @@ std::vector<float> read_npy(const std::string& path, size_t n) {
 } // namespace
 
 TEST_CASE("dd-run on the tiny clip: outputs, upstream agreement, and the C API bit for bit") {
-    const ddtest::TempDir scratch("run-test");
+    const ddtest::TempDir scratch("dd-run-test");
     REQUIRE(!scratch.path.empty());
     const std::string& dir = scratch.path;
     write_tiny_clip(dir);
@@ -99,7 +97,7 @@ TEST_CASE("dd-run on the tiny clip: outputs, upstream agreement, and the C API b
 }
 
 TEST_CASE("dd-run without LiDAR on a model without a camera decoder explains itself (exit 3)") {
-    const ddtest::TempDir scratch("run-test");
+    const ddtest::TempDir scratch("dd-run-test");
     REQUIRE(!scratch.path.empty());
     const std::string& dir = scratch.path;
     write_tiny_clip(dir);
@@ -111,12 +109,12 @@ TEST_CASE("dd-run without LiDAR on a model without a camera decoder explains its
 }
 
 TEST_CASE("dd-run bad input: one clear message naming file and field, exit 2 or 3") {
-    const ddtest::TempDir scratch("run-test");
+    const ddtest::TempDir scratch("dd-run-test");
     REQUIRE(!scratch.path.empty());
     const std::string& dir = scratch.path;
     const json good = write_tiny_clip(dir);
     auto run_with = [&](const json& clip, const std::string& extra = "") {
-        write_text(dir + "/bad.json", clip.dump());
+        ddtest::write_text(dir + "/bad.json", clip.dump());
         std::string out;
         const int rc = ddtest::run_command(ddtest::tool("dd-run") + " " + dir + "/bad.json --quiet " + (extra.empty() ? "--model " + tiny_model() : extra), &out);
         return std::make_pair(rc, out);
@@ -127,7 +125,7 @@ TEST_CASE("dd-run bad input: one clear message naming file and field, exit 2 or 
         CHECK(got.second.find(msg) != std::string::npos);
     };
     {
-        write_text(dir + "/bad.json", "{\"version\": 1, \"cameras\": [");
+        ddtest::write_text(dir + "/bad.json", "{\"version\": 1, \"cameras\": [");
         std::string out;
         const int rc = ddtest::run_command(ddtest::tool("dd-run") + " " + dir + "/bad.json --quiet --model " + tiny_model(), &out);
         CHECK(rc == 2);
@@ -142,7 +140,7 @@ TEST_CASE("dd-run bad input: one clear message naming file and field, exit 2 or 
     j = good;
     j["frames"][0]["views"][0]["image"] = "missing.png";
     expect(run_with(j), 2, "missing.png");
-    write_text(dir + "/corrupt.png", "not a png at all");
+    ddtest::write_text(dir + "/corrupt.png", "not a png at all");
     j = good;
     j["frames"][0]["views"][3]["image"] = "corrupt.png";
     expect(run_with(j), 2, "corrupt.png");
@@ -166,7 +164,7 @@ TEST_CASE("dd-run bad input: one clear message naming file and field, exit 2 or 
     for (int v = 0; v < 6; ++v) j["frames"][1]["views"][v]["sparse_depth"]["path"] = "empty" + std::to_string(v) + ".npy";
     expect(run_with(j), 2, "frame 1");
     // A point cloud of the wrong record size.
-    write_text(dir + "/bad.pcd.bin", std::string(32, '\0'));
+    ddtest::write_text(dir + "/bad.pcd.bin", std::string(32, '\0'));
     j = good;
     for (auto& f : j["frames"]) {
         for (auto& v : f["views"]) v.erase("sparse_depth");
@@ -175,7 +173,7 @@ TEST_CASE("dd-run bad input: one clear message naming file and field, exit 2 or 
     }
     expect(run_with(j), 2, "size 32 bytes is not a multiple of the 20-byte nuscenes_pcd_bin record");
     // Model problems: not a GGUF file, a truncated one.
-    write_text(dir + "/model.gguf", "this is not a model");
+    ddtest::write_text(dir + "/model.gguf", "this is not a model");
     expect(run_with(good, "--model " + dir + "/model.gguf"), 3, dir + "/model.gguf");
     {
         std::ifstream src(tiny_model(), std::ios::binary);

@@ -33,7 +33,7 @@ constexpr int kW = 320, kH = 180, kFrames = 2;
 
 // One generated clip, shared by the test cases (generation is the slow part).
 const std::string& clip_dir() {
-    static const ddtest::TempDir dir("synth-test");
+    static const ddtest::TempDir dir("dd-synth-test");
     static const bool made = [] {
         const std::string& d = dir.path;
         REQUIRE(!d.empty());
@@ -173,7 +173,7 @@ TEST_CASE("dd-synth: LiDAR projected by the pipeline agrees with the ground trut
 }
 
 TEST_CASE("dd-synth: the same seed gives the same bytes, another seed another street") {
-    const ddtest::TempDir again_dir("synth-test"), other_dir("synth-test");
+    const ddtest::TempDir again_dir("dd-synth-test"), other_dir("dd-synth-test");
     REQUIRE((!again_dir.path.empty() && !other_dir.path.empty()));
     const std::string &again = again_dir.path, &other = other_dir.path;
     std::string out;

@@ -38,7 +38,7 @@ int main(int argc, char **argv) {
 } // namespace
 
 TEST_CASE("an external C project finds the installed library with pkg-config and with CMake") {
-    const ddtest::TempDir scratch("install-test");
+    const ddtest::TempDir scratch("dd-install-test");
     REQUIRE(!scratch.path.empty());
     const std::string tmp = scratch.path, prefix = tmp + "/prefix", model = ddtest::build_dir() + "/gguf/drivingdepth-tiny-f32.gguf";
     std::string out;
@@ -67,7 +67,7 @@ TEST_CASE("an external C project finds the installed library with pkg-config and
 }
 
 TEST_CASE("c-embed runs on image files and writes one depth map per view") {
-    const ddtest::TempDir scratch("install-test");
+    const ddtest::TempDir scratch("dd-install-test");
     REQUIRE(!scratch.path.empty());
     const std::string tmp = scratch.path, model = ddtest::build_dir() + "/gguf/drivingdepth-tiny-f32.gguf";
     std::vector<std::string> images;

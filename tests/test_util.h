@@ -7,7 +7,10 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
+#include <iterator>
 #include <random>
+#include <stdexcept>
 #include <string>
 #include <system_error>
 #include <vector>
@@ -65,20 +68,39 @@ inline int run_command(const std::string& cmd, std::string* out) {
     return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
 }
 
-// A fresh folder under /tmp (path empty if it cannot be made), removed with everything in it
-// when the object goes away, so test runs leave nothing behind.
+// Raw file writes (parent folders made) and whole-file reads.
+inline void write_bytes(const std::string& path, const void* data, size_t n) {
+    const std::filesystem::path parent = std::filesystem::path(path).parent_path();
+    if (!parent.empty()) std::filesystem::create_directories(parent);
+    std::ofstream f(path, std::ios::binary);
+    f.write(static_cast<const char*>(data), std::streamsize(n));
+}
+inline void write_bytes(const std::string& path, const std::vector<uint8_t>& b) { write_bytes(path, b.data(), b.size()); }
+inline void write_text(const std::string& path, const std::string& s) { write_bytes(path, s.data(), s.size()); }
+inline std::vector<uint8_t> read_bytes(const std::string& path) {
+    std::ifstream f(path, std::ios::binary);
+    return std::vector<uint8_t>((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+}
+
+// A fresh directory under the system temp dir (named TAG-XXXXXX), removed with everything in it
+// at scope exit, so test runs leave nothing behind (kept when DD_TEST_KEEP_TMP is set, for
+// inspecting what a test wrote).
 struct TempDir {
     std::string path;
-    explicit TempDir(const std::string& tag) {
-        std::string tmpl = "/tmp/dd-" + tag + "-XXXXXX";
-        if (mkdtemp(&tmpl[0])) path = tmpl;
+    explicit TempDir(const std::string& tag = "dd-test") {
+        std::string tmpl = (std::filesystem::temp_directory_path() / (tag + "-XXXXXX")).string();
+        if (!mkdtemp(&tmpl[0])) throw std::runtime_error("mkdtemp failed for " + tmpl);
+        path = tmpl;
     }
     ~TempDir() {
+        if (std::getenv("DD_TEST_KEEP_TMP")) return;
         std::error_code ec;
-        if (!path.empty()) std::filesystem::remove_all(path, ec);
+        std::filesystem::remove_all(path, ec);
     }
     TempDir(const TempDir&) = delete;
     TempDir& operator=(const TempDir&) = delete;
+    std::string file(const std::string& name) const { return path + "/" + name; }
+    std::string operator/(const std::string& name) const { return file(name); }
 };
 
 } // namespace ddtest
