@@ -271,9 +271,9 @@ TEST_CASE("int8 matmul: the Auto rule per ISA (docs/quantization.md, Kernels)") 
     cpu::set_weight_path(cpu::WeightPath::Auto);
     for (const kt::Int8Path& p : kt::available_int8_paths()) {
         use_checked(p);
-        // AVX2: measured faster for every block type; AVX-512: with VNNI only (to be confirmed
-        // by measurement); elsewhere the f32 path. Never below 8 rows, never for float types.
-        const bool want = p.isa == cpu::Isa::Avx2 || (p.isa == cpu::Isa::Avx512 && p.vnni);
+        // AVX2: measured faster for every block type; elsewhere (AVX-512 not yet measured on
+        // hardware) the f32 path. Never below 8 rows, never for float types.
+        const bool want = p.isa == cpu::Isa::Avx2;
         for (DType t : kTypes) {
             CHECK_MESSAGE(cpu::int8_matmul_used(t, 64) == want, dtype_name(t) << " kernel " << p.kernel);
             CHECK(!cpu::int8_matmul_used(t, 7));

@@ -41,21 +41,15 @@ Kernel active_kernel() {
     }
 }
 
-// Where the int8 path is (or should be) faster than dequantize-to-f32 (docs/quantization.md,
-// Kernels). AVX2: every block type, measured. AVX-512 with VNNI: every block type, TO BE
-// CONFIRMED BY MEASUREMENT (not yet measured): one vpdpbusd does 64 multiply-adds where one
-// f32 FMA does 16, and the per-sub-block f32 scaling costs 4 operations per 8 (sub-blocks of
-// 32) or 4 (Q6_K's 16) vpdpbusd, so even at half the FMA issue rate it should stay ahead.
-// AVX-512 without VNNI (the vpmaddubsw kernel): f32, unmeasured. NEON: f32, unmeasured.
-// Scalar: reference only. set_weight_path overrides the rule.
+// Where the int8 path was measured faster than dequantize-to-f32 (docs/quantization.md,
+// Kernels): AVX2, every block type. The AVX-512 kernels (VNNI and BW) have been verified only
+// with the intrinsics emulated, not yet on AVX-512 hardware, so AVX-512 CPUs keep the f32 path
+// (itself measured at 80-85 % of peak) until a measurement there says otherwise; NEON and
+// scalar likewise. set_weight_path(Int8) runs them (the tests do).
 bool faster_than_f32(Isa isa, DType t) {
     Format f;
     if (!has_format(t, &f)) return false;
-    switch (isa) {
-    case Isa::Avx2: return true;
-    case Isa::Avx512: return vnni_enabled();
-    default: return false;
-    }
+    return isa == Isa::Avx2;
 }
 
 } // namespace qgemm
