@@ -117,7 +117,8 @@ pt_mem = (f"peak device memory {pt['peak_device_gb']:.2f} GB" if pt.get("peak_de
 print(f"PyTorch {pt['torch']} {pt['dtype']} upstream network:  {theirs:.3f} s per forward"
       f"  (timed runs {pt_runs}; {pt_mem})")
 u, sy = (float(x) for x in open(os.path.join(logs, "dd-bench.cputime")).read().split()[:2])
-ours_cpu = (u + sy) / (warmup + len(ours_runs))
+computes = warmup + len(ours_runs) + (1 if warmup + len(ours_runs) > 1 else 0)  # + dd-bench's profiled run
+ours_cpu = (u + sy) / computes
 pt_cpu = statistics.median(r["cpu_s"] for r in pt["runs"])
 print(f"CPU seconds per forward (all threads): drivingdepth.cpp ~{ours_cpu:.1f} (process total / forwards, "
       f"load included), PyTorch {pt_cpu:.1f}")
