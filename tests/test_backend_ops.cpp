@@ -298,33 +298,40 @@ TEST_CASE("cuda backend: conv_transpose2d k = stride, every weight type") {
         }
 }
 
+namespace {
+
+struct AttnShape { int64_t D, H, lq, lk, B; };
+
+// The three forms the model uses, for one shape: k and v as strided slices of one fused
+// (D·H·2, lk, B) tensor; grouped (3 kv batches per query batch from a pool of B + 2); keys
+// shared by every batch (stride 0).
+std::vector<Tensor*> attention_forms(Case& c, const AttnShape& s) {
+    const float scale = 1.0f / std::sqrt(float(s.D));
+    Tensor* q = c.input(s.D, s.H, s.lq, s.B, -2, 2);
+    Tensor* kv = c.input(2 * s.D * s.H, s.lk, s.B, 1, -2, 2);
+    const int64_t ne[4] = {s.D, s.H, s.lk, s.B};
+    const size_t nb[4] = {4, size_t(s.D) * 4, size_t(2 * s.D * s.H) * 4, size_t(2 * s.D * s.H * s.lk) * 4};
+    std::vector<Tensor*> outs{attention(q, view(kv, ne, nb, 0), view(kv, ne, nb, size_t(s.D * s.H) * 4), scale)};
+    Tensor* kp = c.input(s.D, s.H, s.lk, s.B + 2, -2, 2);
+    Tensor* vp = c.input(s.D, s.H, s.lk, s.B + 2, -2, 2);
+    std::vector<int32_t> groups;
+    for (int64_t b = 0; b < s.B; ++b)
+        for (int64_t g = 0; g < 3; ++g) groups.push_back(int32_t((b + 2 * g) % (s.B + 2)));
+    outs.push_back(attention(q, kp, vp, scale, c.g.own_table(groups), 3));
+    Tensor* ks = expand(c.input(s.D, s.H, s.lk, 1), s.D, s.H, s.lk, s.B);
+    outs.push_back(attention(q, ks, ks, scale));
+    return outs;
+}
+
+} // namespace
+
 TEST_CASE("cuda backend: attention, head sizes, strided q/k/v, grouped table") {
     if (!have_device()) return;
-    struct Shape { int64_t D, H, lq, lk, B; };
-    const Shape shapes[] = {{12, 2, 37, 37, 2}, {32, 1, 1, 70, 3}, {64, 3, 130, 200, 2}, {96, 2, 24, 24, 1},
-                            {128, 2, 65, 33, 2}, {64, 1, 300, 5, 1}};
-    for (const Shape& s : shapes) {
+    const AttnShape shapes[] = {{12, 2, 37, 37, 2}, {32, 1, 1, 70, 3}, {64, 3, 130, 200, 2}, {96, 2, 24, 24, 1},
+                                {128, 2, 65, 33, 2}, {64, 1, 300, 5, 1}};
+    for (const AttnShape& s : shapes) {
         Case c;
-        const float scale = 1.0f / std::sqrt(float(s.D));
-        // q separate; k and v slices of one fused (D·H·2, lk, B) tensor.
-        Tensor* q = c.input(s.D, s.H, s.lq, s.B, -2, 2);
-        Tensor* kv = c.input(2 * s.D * s.H, s.lk, s.B, 1, -2, 2);
-        const int64_t ne[4] = {s.D, s.H, s.lk, s.B};
-        const size_t nb[4] = {4, size_t(s.D) * 4, size_t(2 * s.D * s.H) * 4, size_t(2 * s.D * s.H * s.lk) * 4};
-        Tensor* k = view(kv, ne, nb, 0);
-        Tensor* v = view(kv, ne, nb, size_t(s.D * s.H) * 4);
-        std::vector<Tensor*> outs{attention(q, k, v, scale)};
-        // Grouped: 3 kv batches per query batch from a pool of B + 2.
-        Tensor* kp = c.input(s.D, s.H, s.lk, s.B + 2, -2, 2);
-        Tensor* vp = c.input(s.D, s.H, s.lk, s.B + 2, -2, 2);
-        std::vector<int32_t> groups;
-        for (int64_t b = 0; b < s.B; ++b)
-            for (int64_t g = 0; g < 3; ++g) groups.push_back(int32_t((b + 2 * g) % (s.B + 2)));
-        outs.push_back(attention(q, kp, vp, scale, c.g.own_table(groups), 3));
-        // Keys shared by every batch (stride 0).
-        Tensor* ks = expand(c.input(s.D, s.H, s.lk, 1), s.D, s.H, s.lk, s.B);
-        outs.push_back(attention(q, ks, ks, scale));
-        check(c, outs, 2e-6, "attention D " + std::to_string(s.D) + " lq " + std::to_string(s.lq));
+        check(c, attention_forms(c, s), 2e-6, "attention D " + std::to_string(s.D) + " lq " + std::to_string(s.lq));
     }
 }
 
@@ -332,28 +339,13 @@ TEST_CASE("cuda backend: attention, head sizes, strided q/k/v, grouped table") {
 // tiles, strided and broadcast k/v, the grouped table) and the F32 kernel for the others.
 TEST_CASE("cuda backend: attention in bf16 and f16 (tensor cores for head size 64)") {
     if (!have_device()) return;
-    struct Shape { int64_t D, H, lq, lk, B; };
-    const Shape shapes[] = {{64, 3, 130, 200, 2}, {64, 2, 64, 64, 1}, {64, 1, 1, 129, 2}, {64, 2, 300, 5, 1},
-                            {64, 1, 2000, 1500, 1}, {96, 2, 24, 24, 1}};
+    const AttnShape shapes[] = {{64, 3, 130, 200, 2}, {64, 2, 64, 64, 1}, {64, 1, 1, 129, 2}, {64, 2, 300, 5, 1},
+                                {64, 1, 2000, 1500, 1}, {96, 2, 24, 24, 1}};
     for (const char* be : {"cuda:bf16", "cuda:f16"}) {
         const double tol = std::string(be) == "cuda:bf16" ? 2e-2 : 3e-3;
-        for (const Shape& s : shapes) {
+        for (const AttnShape& s : shapes) {
             Case c;
-            const float scale = 1.0f / std::sqrt(float(s.D));
-            Tensor* q = c.input(s.D, s.H, s.lq, s.B, -2, 2);
-            Tensor* kv = c.input(2 * s.D * s.H, s.lk, s.B, 1, -2, 2);
-            const int64_t ne[4] = {s.D, s.H, s.lk, s.B};
-            const size_t nb[4] = {4, size_t(s.D) * 4, size_t(2 * s.D * s.H) * 4, size_t(2 * s.D * s.H * s.lk) * 4};
-            std::vector<Tensor*> outs{attention(q, view(kv, ne, nb, 0), view(kv, ne, nb, size_t(s.D * s.H) * 4), scale)};
-            Tensor* kp = c.input(s.D, s.H, s.lk, s.B + 2, -2, 2);
-            Tensor* vp = c.input(s.D, s.H, s.lk, s.B + 2, -2, 2);
-            std::vector<int32_t> groups;
-            for (int64_t b = 0; b < s.B; ++b)
-                for (int64_t g = 0; g < 3; ++g) groups.push_back(int32_t((b + 2 * g) % (s.B + 2)));
-            outs.push_back(attention(q, kp, vp, scale, c.g.own_table(groups), 3));
-            Tensor* ks = expand(c.input(s.D, s.H, s.lk, 1), s.D, s.H, s.lk, s.B);
-            outs.push_back(attention(q, ks, ks, scale));
-            check(c, outs, tol, "attention D " + std::to_string(s.D) + " lq " + std::to_string(s.lq), be);
+            check(c, attention_forms(c, s), tol, "attention D " + std::to_string(s.D) + " lq " + std::to_string(s.lq), be);
         }
     }
 }

@@ -46,12 +46,7 @@ __global__ void __launch_bounds__(kThreads) k_flash(AttnArgs a) {
         if (tid < kTileK) {
             const int64_t t = t0 + tid;
             const char *kr = nullptr, *vr = nullptr;
-            if (t < total) {
-                const int64_t gi = t / a.Lk, tok = t - gi * a.Lk;
-                const int64_t kb = a.groups ? a.groups[int64_t(b) * a.ng + gi] : b;
-                kr = a.k + kb * a.k_nb[3] + h * a.k_nb[1] + tok * a.k_nb[2];
-                vr = a.v + kb * a.v_nb[3] + h * a.v_nb[1] + tok * a.v_nb[2];
-            }
+            if (t < total) kv_rows(a, b, h, t, &kr, &vr);
             sKrow[tid] = kr;
             sVrow[tid] = vr;
         }

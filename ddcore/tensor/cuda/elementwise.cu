@@ -25,6 +25,15 @@ __device__ __forceinline__ float apply_unary(int op, float v, float s, float b) 
     }
 }
 
+__device__ __forceinline__ float apply_binary(int op, float u, float v) {
+    switch (op) {
+    case int(BinaryOp::Add): return u + v;
+    case int(BinaryOp::Sub): return u - v;
+    case int(BinaryOp::Mul): return u * v;
+    default: return u / v;
+    }
+}
+
 template <class I>
 __global__ void k_unary(DevT x, float* y, int op, float s, float b) {
     const I n = I(x.ne[0] * x.ne[1] * x.ne[2] * x.ne[3]);
@@ -44,14 +53,7 @@ __global__ void k_binary(DevT a, DevT b, float* y, int op) {
         const float u = dev_ld(a, i0, i1, i2, i3);
         const float v = dev_ld(b, b.ne[0] == 1 ? 0 : i0, b.ne[1] == 1 ? 0 : i1, b.ne[2] == 1 ? 0 : i2,
                                b.ne[3] == 1 ? 0 : i3);
-        float r;
-        switch (op) {
-        case int(BinaryOp::Add): r = u + v; break;
-        case int(BinaryOp::Sub): r = u - v; break;
-        case int(BinaryOp::Mul): r = u * v; break;
-        default: r = u / v; break;
-        }
-        y[i] = r;
+        y[i] = apply_binary(op, u, v);
     }
 }
 
@@ -66,15 +68,7 @@ __global__ void k_unary_packed(const float* x, float* y, int64_t n, int op, floa
 template <class I>
 __global__ void k_binary_packed(const float* a, const float* b, float* y, I n, I period, int op) {
     for (I i = blockIdx.x * I(blockDim.x) + threadIdx.x; i < n; i += I(gridDim.x) * blockDim.x) {
-        const float u = a[i], v = b[period ? i % period : i];
-        float r;
-        switch (op) {
-        case int(BinaryOp::Add): r = u + v; break;
-        case int(BinaryOp::Sub): r = u - v; break;
-        case int(BinaryOp::Mul): r = u * v; break;
-        default: r = u / v; break;
-        }
-        y[i] = r;
+        y[i] = apply_binary(op, a[i], b[period ? i % period : i]);
     }
 }
 
