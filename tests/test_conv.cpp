@@ -139,24 +139,36 @@ TEST_CASE("conv2d on wide images: in-place interior, copied borders, several win
     }
 }
 
-TEST_CASE("conv2d with tiny cache blocks and many output channels") {
-    kt::CpuStateGuard guard;
-    std::mt19937 rng(31);
+namespace {
+
+// Runs fn on every ISA path, with the default blocking and with tiny cache blocks (several row
+// blocks, k blocks of 32, panels of three strips, sweeps of one strip), on 1 and 2 threads.
+template <class F>
+void for_every_path_blocking_and_threads(F fn) {
     for (cpu::Isa isa : kt::available_isas()) {
         cpu::set_isa(isa);
         for (bool tiny : {false, true}) {
             const cpu::gemm::Kernel k = cpu::gemm::active_kernel(1 << 20, DType::F32);
-            // Several row blocks, k blocks of 32, panels of three strips, sweeps of one strip.
             if (tiny) cpu::gemm::override_blocking(2 * k.mr, 32, 3 * k.nr, k.nr);
             for (int nt : {1, 2}) {
                 cpu::set_threads(nt);
-                check_conv(rng, conv(2, 32, 6, 7, 200, 3, 3, 1, 1, 1, 1), DType::Q8_0, true);
-                check_conv(rng, conv(1, 16, 9, 10, 190, 2, 2, 2, 2, 0, 0), DType::Q4_1, true);
-                check_conv(rng, conv(2, 40, 5, 9, 37, 1, 1, 1, 1, 0, 0), DType::F32, false);
+                fn();
             }
             cpu::gemm::override_blocking(0, 0, 0, 0);
         }
     }
+}
+
+} // namespace
+
+TEST_CASE("conv2d with tiny cache blocks and many output channels") {
+    kt::CpuStateGuard guard;
+    std::mt19937 rng(31);
+    for_every_path_blocking_and_threads([&] {
+        check_conv(rng, conv(2, 32, 6, 7, 200, 3, 3, 1, 1, 1, 1), DType::Q8_0, true);
+        check_conv(rng, conv(1, 16, 9, 10, 190, 2, 2, 2, 2, 0, 0), DType::Q4_1, true);
+        check_conv(rng, conv(2, 40, 5, 9, 37, 1, 1, 1, 1, 0, 0), DType::F32, false);
+    });
 }
 
 TEST_CASE("conv2d epilogue (ReLU, residual add, row-vector multiply) on every path") {
@@ -169,18 +181,9 @@ TEST_CASE("conv2d epilogue (ReLU, residual add, row-vector multiply) on every pa
         conv(3, 7, 5, 6, 4, 1, 1, 1, 1, 0, 0),      // 1x1, output rows run on across images
         conv(2, 16, 9, 40, 130, 1, 1, 1, 1, 0, 0),  // 1x1 with B packed
     };
-    for (cpu::Isa isa : kt::available_isas()) {
-        cpu::set_isa(isa);
-        for (bool tiny : {false, true}) {
-            const cpu::gemm::Kernel k = cpu::gemm::active_kernel(1 << 20, DType::F32);
-            if (tiny) cpu::gemm::override_blocking(2 * k.mr, 32, 3 * k.nr, k.nr);
-            for (int nt : {1, 2}) {
-                cpu::set_threads(nt);
-                for (const auto& s : shapes) check_conv(rng, s, DType::F32, true, true);
-            }
-            cpu::gemm::override_blocking(0, 0, 0, 0);
-        }
-    }
+    for_every_path_blocking_and_threads([&] {
+        for (const auto& s : shapes) check_conv(rng, s, DType::F32, true, true);
+    });
 }
 
 TEST_CASE("conv2d rejects bad shapes with an error") {

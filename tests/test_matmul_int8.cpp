@@ -163,20 +163,28 @@ void use_checked(const kt::Int8Path& p) {
                     "isa " << cpu::isa_name(p.isa) << " runs " << cpu::int8_kernel_name() << ", want " << p.kernel);
 }
 
+// Runs fn with every int8 kernel the CPU has, on 1 and 2 threads.
+template <class F>
+void for_every_kernel_and_threads(F fn) {
+    for (const kt::Int8Path& p : kt::available_int8_paths()) {
+        use_checked(p);
+        for (int nth : {1, 2}) {
+            cpu::set_threads(nth);
+            fn();
+        }
+    }
+}
+
 } // namespace
 
 TEST_CASE("int8 matmul: every block type and path against both references, odd shapes") {
     PathGuard guard;
     report_untested();
-    for (const kt::Int8Path& p : kt::available_int8_paths()) {
-        use_checked(p);
-        for (int nth : {1, 2}) {
-            cpu::set_threads(nth);
-            std::mt19937 rng(4242);
-            for (DType t : kTypes)
-                for (const Shape& s : shapes_for(t)) check(rng, t, s);
-        }
-    }
+    for_every_kernel_and_threads([] {
+        std::mt19937 rng(4242);
+        for (DType t : kTypes)
+            for (const Shape& s : shapes_for(t)) check(rng, t, s);
+    });
 }
 
 TEST_CASE("int8 matmul: M and N around every register tile's edges") {
@@ -205,18 +213,14 @@ TEST_CASE("int8 matmul: M and N around every register tile's edges") {
 TEST_CASE("int8 matmul: raw random codes, every code value (Q8_0's -128 too)") {
     PathGuard guard;
     report_untested();
-    for (const kt::Int8Path& p : kt::available_int8_paths()) {
-        use_checked(p);
-        for (int nth : {1, 2}) {
-            cpu::set_threads(nth);
-            std::mt19937 rng(31337);
-            for (DType t : kTypes) {
-                const int64_t b = kt::block_of(t) == 256 ? 256 : 32;
-                check(rng, t, {13, 45, 4 * b, 1, 0}, true);
-                check(rng, t, {7, 33, b, 0, 3}, true);
-            }
+    for_every_kernel_and_threads([] {
+        std::mt19937 rng(31337);
+        for (DType t : kTypes) {
+            const int64_t b = kt::block_of(t) == 256 ? 256 : 32;
+            check(rng, t, {13, 45, 4 * b, 1, 0}, true);
+            check(rng, t, {7, 33, b, 0, 3}, true);
         }
-    }
+    });
 }
 
 TEST_CASE("int8 matmul: activation quantization follows its definition") {
@@ -252,17 +256,17 @@ TEST_CASE("int8 matmul: the Auto path matches the forced one where it is chosen"
     const int64_t M = 40, N = 24, K = 256;
     const std::vector<float> x = kt::random_floats(rng, size_t(M * K));
     for (const kt::Int8Path& p : kt::available_int8_paths()) {
-    use_checked(p);
-    for (DType t : kTypes) {
-        const kt::Weights w = kt::make_weights(rng, t, N, K);
-        std::vector<float> ya(size_t(M * N)), yi(size_t(M * N));
-        cpu::set_weight_path(cpu::WeightPath::Auto);
-        const bool int8 = cpu::int8_matmul_used(t, M);
-        cpu::matmul(M, N, K, x.data(), K, w.bytes.data(), t, nullptr, ya.data(), N);
-        cpu::set_weight_path(int8 ? cpu::WeightPath::Int8 : cpu::WeightPath::Dequant);
-        cpu::matmul(M, N, K, x.data(), K, w.bytes.data(), t, nullptr, yi.data(), N);
-        CHECK_MESSAGE(ya == yi, std::string(dtype_name(t)) << " kernel " << p.kernel);
-    }
+        use_checked(p);
+        for (DType t : kTypes) {
+            const kt::Weights w = kt::make_weights(rng, t, N, K);
+            std::vector<float> ya(size_t(M * N)), yi(size_t(M * N));
+            cpu::set_weight_path(cpu::WeightPath::Auto);
+            const bool int8 = cpu::int8_matmul_used(t, M);
+            cpu::matmul(M, N, K, x.data(), K, w.bytes.data(), t, nullptr, ya.data(), N);
+            cpu::set_weight_path(int8 ? cpu::WeightPath::Int8 : cpu::WeightPath::Dequant);
+            cpu::matmul(M, N, K, x.data(), K, w.bytes.data(), t, nullptr, yi.data(), N);
+            CHECK_MESSAGE(ya == yi, std::string(dtype_name(t)) << " kernel " << p.kernel);
+        }
     }
 }
 

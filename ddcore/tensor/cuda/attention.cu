@@ -43,13 +43,7 @@ __global__ void __launch_bounds__(kThreads) k_flash(AttnArgs a) {
 
     for (int64_t t0 = 0; t0 < total; t0 += kTileK) {
         __syncthreads();  // the previous tile is consumed
-        if (tid < kTileK) {
-            const int64_t t = t0 + tid;
-            const char *kr = nullptr, *vr = nullptr;
-            if (t < total) kv_rows(a, b, h, t, &kr, &vr);
-            sKrow[tid] = kr;
-            sVrow[tid] = vr;
-        }
+        stage_kv_rows(a, b, h, t0, kTileK, sKrow, sVrow);
         __syncthreads();
         for (int e = tid; e < kTileK * DMAX; e += kThreads) {
             const int r = e / DMAX, d = e % DMAX;

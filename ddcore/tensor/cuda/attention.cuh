@@ -26,6 +26,19 @@ __device__ __forceinline__ void kv_rows(const AttnArgs& a, int b, int h, int64_t
     *vr = a.v + kb * a.v_nb[3] + int64_t(h) * a.v_nb[1] + tok * a.v_nb[2];
 }
 
+// Threads 0..tile-1 of the block resolve the key/value rows of tokens [t0, t0 + tile) into
+// krow/vrow (null past the end); the caller synchronises before reading them.
+__device__ __forceinline__ void stage_kv_rows(const AttnArgs& a, int b, int h, int64_t t0, int tile,
+                                              const char** krow, const char** vrow) {
+    const int tid = threadIdx.x;
+    if (tid >= tile) return;
+    const int64_t t = t0 + tid;
+    const char *kr = nullptr, *vr = nullptr;
+    if (t < int64_t(a.Lk) * a.ng) kv_rows(a, b, h, t, &kr, &vr);
+    krow[tid] = kr;
+    vrow[tid] = vr;
+}
+
 // Whether the tensor-core kernel takes these arguments (head size, 16-byte aligned rows).
 bool flash_mma_supported(const AttnArgs& a);
 // softmax(q kᵀ scale) v with q, k, v rounded to `operand` (BF16 or F16), F32 accumulation.

@@ -97,13 +97,7 @@ __global__ void __launch_bounds__(kThreads) k_flash_mma(AttnArgs a) {
     const int64_t total = int64_t(a.Lk) * a.ng;
     for (int64_t t0 = 0; t0 < total; t0 += kTileK) {
         __syncthreads();  // the previous tile is consumed
-        if (tid < kTileK) {
-            const int64_t t = t0 + tid;
-            const char *kr = nullptr, *vr = nullptr;
-            if (t < total) kv_rows(a, b, h, t, &kr, &vr);
-            sKrow[tid] = kr;
-            sVrow[tid] = vr;
-        }
+        stage_kv_rows(a, b, h, t0, kTileK, sKrow, sVrow);
         __syncthreads();
         // Stage: thread -> (key r, 4-column chunk c); zeros past the end (never NaN garbage).
         constexpr int CH = D / 4;
