@@ -11,12 +11,14 @@
 #
 # usage: bench/cuda_check.sh [--upstream DRIVINGDEPTH_CHECKOUT --da3 DA3_CHECKOUT] [--arch 90]
 #                            [--build DIR] [--frames T] [--views V] [--warmup W] [--runs R]
-#                            [--fp32] [--weights bf16|f32] [--skip-tests] [--logs DIR]
+#                            [--fp32] [--weights bf16|f32] [--skip-tests] [--prebuilt] [--logs DIR]
+# --prebuilt skips step 1 and uses the binaries already in --build (built elsewhere with the
+# same CUDA toolkit, to save time on the GPU machine).
 set -euo pipefail
 
 here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)
 repo=$(cd "$here/.." && pwd)
-upstream="" da3="" arch=90 build="$repo/build-cuda" frames=4 views=6 warmup=2 runs=5 fp32=0 tests=1 logs="" weights=bf16
+upstream="" da3="" arch=90 build="$repo/build-cuda" frames=4 views=6 warmup=2 runs=5 fp32=0 tests=1 prebuilt=0 logs="" weights=bf16
 die() { echo "cuda_check.sh: $*" >&2; exit 2; }
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -31,13 +33,13 @@ while [ $# -gt 0 ]; do
     --fp32) fp32=1; shift ;;
     --weights) weights=$2; shift 2 ;;
     --skip-tests) tests=0; shift ;;
+    --prebuilt) prebuilt=1; shift ;;
     --logs) logs=$2; shift 2 ;;
-    -h|--help) sed -n '2,14p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,16p' "$0"; exit 0 ;;
     *) die "unknown option '$1' (see --help)" ;;
   esac
 done
 case "$weights" in bf16|f32) ;; *) die "--weights must be bf16 or f32, not '$weights'" ;; esac
-command -v nvcc >/dev/null || die "nvcc not found: the CUDA toolkit is needed to build the backend"
 logs=${logs:-$(mktemp -d "${TMPDIR:-/tmp}/dd-cuda-check.XXXXXX")}
 mkdir -p "$logs"
 summary="$logs/summary.txt"
@@ -45,14 +47,22 @@ summary="$logs/summary.txt"
 note() { echo "$*" | tee -a "$summary"; }
 
 note "== GPU: $(nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv,noheader 2>/dev/null || echo unknown)"
-gen=(); command -v ninja >/dev/null && gen=(-G Ninja)
-t0=$(date +%s)
-cmake -S "$repo" -B "$build" "${gen[@]}" -DCMAKE_BUILD_TYPE=Release -DDD_CUDA=ON \
-  -DCMAKE_CUDA_ARCHITECTURES="$arch" -DDD_TEST_TOOL_DEPS=OFF >"$logs/cmake.log" 2>&1 \
-  || { tail -30 "$logs/cmake.log"; die "cmake failed (log: $logs/cmake.log)"; }
-cmake --build "$build" -j"$(nproc)" --target dd-bench dd-convert dd-parity test_backend_ops >"$logs/build.log" 2>&1 \
-  || { grep -m20 -i "error" "$logs/build.log"; die "build failed (log: $logs/build.log)"; }
-note "== built in $(( $(date +%s) - t0 )) s (sm_$arch)"
+if [ "$prebuilt" = 1 ]; then
+  for b in bin/dd-bench bin/dd-convert bin/dd-parity tests/test_backend_ops; do
+    [ -x "$build/$b" ] || die "--prebuilt: $build/$b not found"
+  done
+  note "== prebuilt binaries from $build"
+else
+  command -v nvcc >/dev/null || die "nvcc not found: the CUDA toolkit is needed to build the backend"
+  gen=(); command -v ninja >/dev/null && gen=(-G Ninja)
+  t0=$(date +%s)
+  cmake -S "$repo" -B "$build" "${gen[@]}" -DCMAKE_BUILD_TYPE=Release -DDD_CUDA=ON \
+    -DCMAKE_CUDA_ARCHITECTURES="$arch" -DDD_TEST_TOOL_DEPS=OFF >"$logs/cmake.log" 2>&1 \
+    || { tail -30 "$logs/cmake.log"; die "cmake failed (log: $logs/cmake.log)"; }
+  cmake --build "$build" -j"$(nproc)" --target dd-bench dd-convert dd-parity test_backend_ops >"$logs/build.log" 2>&1 \
+    || { grep -m20 -i "error" "$logs/build.log"; die "build failed (log: $logs/build.log)"; }
+  note "== built in $(( $(date +%s) - t0 )) s (sm_$arch)"
+fi
 
 status=0
 if [ "$tests" = 1 ]; then

@@ -23,40 +23,52 @@ struct ConvGeom {
     int64_t cin, h, w, kh, kw, sh, sw, ph, pw, ow, K, P;
 };
 
-// col[img][k][p - p0] for images [0, imgs) of x and pixels [p0, p0 + pc).
-template <class T>
-__global__ void k_im2col(const float* x, ConvGeom g, int64_t p0, int64_t pc, int64_t imgs, T* col) {
-    const int64_t n = imgs * g.K * pc;
-    for (int64_t i = blockIdx.x * int64_t(blockDim.x) + threadIdx.x; i < n; i += int64_t(gridDim.x) * blockDim.x) {
-        const int64_t p = i % pc, rest = i / pc, k = rest % g.K, img = rest / g.K;
-        const int64_t ci = k / (g.kh * g.kw), ky = (k / g.kw) % g.kh, kx = k % g.kw;
-        const int64_t pp = p0 + p, oy = pp / g.ow, ox = pp % g.ow;
-        const int64_t iy = oy * g.sh + ky - g.ph, ix = ox * g.sw + kx - g.pw;
+// col[img][k][p - p0] for images [0, imgs) of x and pixels [p0, p0 + pc). I: the index type,
+// 32-bit whenever the chunk fits (always, under kScratchBudget): the per-element divisions are
+// the kernel's cost, and a 64-bit one takes dozens of instructions.
+template <class T, class I>
+__global__ void k_im2col(const float* x, ConvGeom g64, I p0, I pc, I n, T* col) {
+    const I cin = I(g64.cin), h = I(g64.h), w = I(g64.w), kh = I(g64.kh), kw = I(g64.kw), K = I(g64.K);
+    const I ow = I(g64.ow), sh = I(g64.sh), sw = I(g64.sw), ph = I(g64.ph), pw = I(g64.pw);
+    for (I i = blockIdx.x * I(blockDim.x) + threadIdx.x; i < n; i += I(gridDim.x) * blockDim.x) {
+        const I p = i % pc, rest = i / pc, k = rest % K, img = rest / K;
+        const I ci = k / (kh * kw), kk = k % (kh * kw), ky = kk / kw, kx = kk % kw;
+        const I pp = p0 + p, oy = pp / ow, ox = pp % ow;
+        // Unsigned: a coordinate left of or above the image wraps around to one past its edge.
+        const I iy = oy * sh + ky - ph, ix = ox * sw + kx - pw;
         float v = 0.0f;
-        if (iy >= 0 && iy < g.h && ix >= 0 && ix < g.w) v = x[((img * g.cin + ci) * g.h + iy) * g.w + ix];
+        if (iy < h && ix < w)
+            v = x[(size_t(img) * cin + ci) * size_t(h) * w + size_t(iy) * w + ix];
         col[i] = cvt<T>(v);
     }
 }
 
+template <class T>
+void launch_im2col(cudaStream_t s, const float* x, const ConvGeom& g, int64_t p0, int64_t pc, int64_t imgs, T* col) {
+    const int64_t n = imgs * g.K * pc;
+    const unsigned grid = std::min<unsigned>(grid_for(n, 256), 65536u * 8);
+    if (fits_u32(n + p0) && fits_u32(g.P)) k_im2col<T, uint32_t><<<grid, 256, 0, s>>>(x, g, uint32_t(p0), uint32_t(pc), uint32_t(n), col);
+    else k_im2col<T, uint64_t><<<grid, 256, 0, s>>>(x, g, uint64_t(p0), uint64_t(pc), uint64_t(n), col);
+}
+
 void im2col(cudaStream_t s, GemmType t, const float* x, const ConvGeom& g, int64_t p0, int64_t pc, int64_t imgs,
             void* col) {
-    const unsigned grid = std::min<unsigned>(grid_for(imgs * g.K * pc, 256), 65536u * 8);
     switch (t) {
-    case GemmType::F32: k_im2col<<<grid, 256, 0, s>>>(x, g, p0, pc, imgs, static_cast<float*>(col)); break;
-    case GemmType::BF16: k_im2col<<<grid, 256, 0, s>>>(x, g, p0, pc, imgs, static_cast<__nv_bfloat16*>(col)); break;
-    case GemmType::F16: k_im2col<<<grid, 256, 0, s>>>(x, g, p0, pc, imgs, static_cast<__half*>(col)); break;
+    case GemmType::F32: launch_im2col(s, x, g, p0, pc, imgs, static_cast<float*>(col)); break;
+    case GemmType::BF16: launch_im2col(s, x, g, p0, pc, imgs, static_cast<__nv_bfloat16*>(col)); break;
+    case GemmType::F16: launch_im2col(s, x, g, p0, pc, imgs, static_cast<__half*>(col)); break;
     }
     DD_CUDA_LAUNCHED();
 }
 
-// out (W·k, H·k, Cout, imgs) from Y [img][(co·k + a)·k + b][pixel] plus bias.
-__global__ void k_scatter_kxk(const float* y, const float* bias, int64_t w, int64_t h, int64_t cout, int64_t k,
-                              int64_t imgs, float* out) {
-    const int64_t ow = w * k, oh = h * k, n = ow * oh * cout * imgs, P = w * h;
-    for (int64_t i = blockIdx.x * int64_t(blockDim.x) + threadIdx.x; i < n; i += int64_t(gridDim.x) * blockDim.x) {
-        const int64_t ox = i % ow, r1 = i / ow, oy = r1 % oh, r2 = r1 / oh, co = r2 % cout, img = r2 / cout;
-        const int64_t col = (co * k + oy % k) * k + ox % k;
-        float v = y[(img * cout * k * k + col) * P + (oy / k) * w + ox / k];
+// out (W·k, H·k, Cout, imgs) from Y [img][(co·k + a)·k + b][pixel] plus bias (I as above).
+template <class I>
+__global__ void k_scatter_kxk(const float* y, const float* bias, I w, I h, I cout, I k, I n, float* out) {
+    const I ow = w * k, oh = h * k, P = w * h;
+    for (I i = blockIdx.x * I(blockDim.x) + threadIdx.x; i < n; i += I(gridDim.x) * blockDim.x) {
+        const I ox = i % ow, r1 = i / ow, oy = r1 % oh, r2 = r1 / oh, co = r2 % cout, img = r2 / cout;
+        const I col = (co * k + oy % k) * k + ox % k;
+        float v = y[(size_t(img) * cout * k * k + col) * P + (oy / k) * w + ox / k];
         if (bias) v += bias[co];
         out[i] = v;
     }
@@ -146,8 +158,14 @@ void run_conv_transpose2d(Ctx& c, const Tensor* t) {
         gemm(c, gt, false, false, int(P), int(cols), int(cin), X, int(P), cin * P, W, int(cin), 0, y.as<float>(),
              int(P), cols * P, int(nb));
         const int64_t n_out = nb * cout * P * k * k;
-        k_scatter_kxk<<<std::min<unsigned>(grid_for(n_out, 256), 65536u * 8), 256, 0, c.stream>>>(
-            y.as<float>(), b ? c.f32(b) : nullptr, wd, h, cout, k, nb, c.f32(t) + n0 * cout * P * k * k);
+        const unsigned grid = std::min<unsigned>(grid_for(n_out, 256), 65536u * 8);
+        const float* bias = b ? c.f32(b) : nullptr;
+        float* dst = c.f32(t) + n0 * cout * P * k * k;
+        if (fits_u32(n_out))
+            k_scatter_kxk<uint32_t><<<grid, 256, 0, c.stream>>>(y.as<float>(), bias, uint32_t(wd), uint32_t(h),
+                                                               uint32_t(cout), uint32_t(k), uint32_t(n_out), dst);
+        else
+            k_scatter_kxk<uint64_t><<<grid, 256, 0, c.stream>>>(y.as<float>(), bias, wd, h, cout, k, n_out, dst);
         DD_CUDA_LAUNCHED();
     }
 }
