@@ -46,6 +46,10 @@ public:
     virtual size_t naive_bytes() const = 0;
     virtual const std::vector<OpStats>& stats() const = 0;
     virtual const std::vector<StageStats>& stage_stats() const = 0;
+    // Nominal peak FLOP/s of the hardware for this backend's GEMM arithmetic (CPU: f32 FMA on
+    // the active ISA x threads at the nominal clock; GPU: the tensor cores at 16-bit precision,
+    // the FP32 cores at F32), for "% of peak" in benchmarks; 0 when unknown.
+    virtual double peak_flops() const = 0;
 };
 
 // "cpu" (always available); "cuda" (F32, matches the CPU), "cuda:bf16" or "cuda:f16" (16-bit

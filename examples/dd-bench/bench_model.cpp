@@ -170,21 +170,26 @@ int bench_model(const std::vector<std::string>& args) {
 
     std::printf("dd-bench model: %s, %d frame(s) x %d views at %dx%d, backend %s, %d threads, isa %s\n", path.c_str(),
                 clip.T, clip.V, clip.W, clip.H, backend->name().c_str(), cpu::threads(), cpu::isa_name(cpu::active_isa()));
-    std::printf("\n| stage | s | GFLOP | GFLOP/s |\n|---|---:|---:|---:|\n");
+    // Rates as a share of the hardware's nominal peak (Backend::peak_flops; blank if unknown).
+    const double peak = backend->peak_flops();
+    auto pct = [&](double flops, double s) {
+        return peak > 0 && s > 0 && flops > 0 ? strfmt("%.0f%%", 100.0 * flops / s / peak) : std::string();
+    };
+    std::printf("\n| stage | s | GFLOP | GFLOP/s | %% of peak |\n|---|---:|---:|---:|---:|\n");
     double total_flops = 0;
     for (const StageStats& s : backend->stage_stats()) {
         if (s.seconds == 0 && s.flops == 0) continue;
         total_flops += s.flops;
-        std::printf("| %s | %.3f | %.0f | %.1f |\n", s.name.c_str(), s.seconds, s.flops * 1e-9,
-                    s.seconds > 0 ? s.flops * 1e-9 / s.seconds : 0.0);
+        std::printf("| %s | %.3f | %.0f | %.1f | %s |\n", s.name.c_str(), s.seconds, s.flops * 1e-9,
+                    s.seconds > 0 ? s.flops * 1e-9 / s.seconds : 0.0, pct(s.flops, s.seconds).c_str());
     }
-    if (post_s > 0) std::printf("| ROE + sky fill (host) | %.3f | | |\n", post_s);
-    std::printf("\n| op | count | s | GFLOP/s |\n|---|---:|---:|---:|\n");
+    if (post_s > 0) std::printf("| ROE + sky fill (host) | %.3f | | | |\n", post_s);
+    std::printf("\n| op | count | s | GFLOP/s | %% of peak |\n|---|---:|---:|---:|---:|\n");
     std::vector<OpStats> ops = backend->stats();
     std::sort(ops.begin(), ops.end(), [](const OpStats& a, const OpStats& b) { return a.seconds > b.seconds; });
     for (const OpStats& s : ops)
-        std::printf("| %s | %d | %.3f | %.1f |\n", op_name(s.op), s.count, s.seconds,
-                    s.seconds > 0 ? s.flops * 1e-9 / s.seconds : 0.0);
+        std::printf("| %s | %d | %.3f | %.1f | %s |\n", op_name(s.op), s.count, s.seconds,
+                    s.seconds > 0 ? s.flops * 1e-9 / s.seconds : 0.0, pct(s.flops, s.seconds).c_str());
     if (backend->name() == "cpu")
         std::printf("\nconv2d GFLOP are counted as direct convolution; the CPU runs 3x3 stride-1 ones with >= 64 input\n"
                     "channels by Winograd F(2x2,3x3), 2.25x fewer multiplies (DD_CONV=gemm turns it off)\n");
@@ -193,6 +198,13 @@ int bench_model(const std::vector<std::string>& args) {
                 "peak RSS %.2f GB\n",
                 wall, load_s, total_flops * 1e-9, total_flops * 1e-9 / wall, backend->peak_bytes() / 1e9,
                 backend->naive_bytes() / 1e9, peak_rss_gb());
+    if (peak > 0)
+        std::printf("nominal peak %.1f GFLOP/s (%s); the whole run reached %s of it\n", peak * 1e-9,
+                    backend->name() == "cpu" ? strfmt("%d threads x %.1f, %s f32 FMA at %.0f MHz", cpu::threads(),
+                                                      cpu::peak_gflops_per_core(cpu::active_isa()),
+                                                      cpu::isa_name(cpu::active_isa()), cpu::nominal_mhz()).c_str()
+                                             : "SMs x clock x the datasheet rate per SM",
+                    pct(total_flops, wall).c_str());
 #ifdef DD_WITH_CUDA
     if (auto* cb = dynamic_cast<cuda::CudaBackend*>(backend.get()))
         std::printf("device memory in use after the run: %.2f GB (arena, cached weights, scratch pool)\n",

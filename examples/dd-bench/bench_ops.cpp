@@ -5,7 +5,6 @@
 #include <cstdio>
 #include <cstdlib>
 #include <ctime>
-#include <fstream>
 #include <functional>
 #include <random>
 #include <sstream>
@@ -56,21 +55,6 @@ double best_time(int reps, const std::function<void()>& fn) {
         best = std::min(best, now_seconds() - t0);
     }
     return best;
-}
-
-// Nominal clock from /proc/cpuinfo (MHz), 0 if unknown.
-double cpu_mhz() {
-    std::ifstream f("/proc/cpuinfo");
-    for (std::string line; std::getline(f, line);)
-        if (line.rfind("cpu MHz", 0) == 0) return std::atof(line.substr(line.find(':') + 1).c_str());
-    return 0;
-}
-
-// f32 peak per core: 2 FMA pipes × lanes × 2 FLOP at the nominal clock (an estimate: turbo and
-// AVX-512 down-clocking move the real figure).
-double peak_gflops_per_core(cpu::Isa isa) {
-    const double lanes = isa == cpu::Isa::Avx512 ? 16 : isa == cpu::Isa::Avx2 ? 8 : isa == cpu::Isa::Neon ? 4 : 1;
-    return 2.0 * lanes * 2.0 * cpu_mhz() / 1000.0;
 }
 
 struct Row { std::string kernel, shape, type, path; int threads; double seconds, gflop; };
@@ -127,7 +111,7 @@ int bench_ops(const std::vector<std::string>& args) {
     }
     const cpu::Isa isa = cpu::active_isa();
     std::printf("dd-bench ops: isa %s, %.0f MHz nominal, est. f32 peak %.1f GFLOP/s per core%s%s\n", cpu::isa_name(isa),
-                cpu_mhz(), peak_gflops_per_core(isa), full ? "" : " (reduced shapes; --full for the real ones)",
+                cpu::nominal_mhz(), cpu::peak_gflops_per_core(isa), full ? "" : " (reduced shapes; --full for the real ones)",
                 g_cpu_time ? ", timed by process CPU time" : "");
     // The int8 rows run this micro-kernel (avx512-vnni where the CPU has VNNI; DD_VNNI=0 or
     // --isa avx2 select the others).
@@ -254,7 +238,7 @@ int bench_ops(const std::vector<std::string>& args) {
                             "f32", "f32", th, s, gflop});
         }
     }
-    const double peak = peak_gflops_per_core(isa);
+    const double peak = cpu::peak_gflops_per_core(isa);
     std::printf("\n| kernel | shape | weights | path | threads | ms | GFLOP/s | %% of est. f32 peak |\n|---|---|---|---|---:|---:|---:|---:|\n");
     for (const Row& r : rows) {
         const double gfs = r.gflop / r.seconds;

@@ -12,6 +12,11 @@ namespace dd::cpu {
 
 CpuBackend::CpuBackend(int threads) : threads_(threads) { set_threads(threads); }
 
+double CpuBackend::peak_flops() const {
+    const int n = threads_ > 0 ? threads_ : threads();
+    return 1e9 * n * peak_gflops_per_core(active_isa());
+}
+
 void CpuBackend::compute(Graph& g, const ComputeOptions& opt) {
     set_threads(threads_);
     const Fusions fused = find_fusions(g.schedule(), g.size());

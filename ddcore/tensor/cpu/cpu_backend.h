@@ -19,6 +19,7 @@ public:
     size_t naive_bytes() const override { return plan_.naive_bytes; }
     const std::vector<OpStats>& stats() const override { return stats_; }
     const std::vector<StageStats>& stage_stats() const override { return stage_stats_; }
+    double peak_flops() const override;
 
 private:
     int threads_;

@@ -6,6 +6,8 @@
 
 #include <cstdlib>
 #include <cstring>
+#include <fstream>
+#include <string>
 
 #include "../error.h"
 #include "kernels.h"
@@ -92,5 +94,17 @@ void set_threads(int n) {
 }
 
 int threads() { return g_threads > 0 ? g_threads : omp_get_max_threads(); }
+
+double nominal_mhz() {
+    std::ifstream f("/proc/cpuinfo");
+    for (std::string line; std::getline(f, line);)
+        if (line.rfind("cpu MHz", 0) == 0) return std::atof(line.substr(line.find(':') + 1).c_str());
+    return 0;
+}
+
+double peak_gflops_per_core(Isa isa) {
+    const double lanes = isa == Isa::Avx512 ? 16 : isa == Isa::Avx2 ? 8 : isa == Isa::Neon ? 4 : 1;
+    return 2.0 * lanes * 2.0 * nominal_mhz() / 1000.0;
+}
 
 } // namespace dd::cpu

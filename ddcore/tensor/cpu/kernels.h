@@ -30,6 +30,11 @@ const char* int8_kernel_name();
 
 void set_threads(int n);          // n <= 0: all cores
 int threads();
+// The nominal clock (/proc/cpuinfo, MHz; 0 if unknown) and from it the f32 peak of one core on
+// `isa`: 2 FMA pipes x lanes x 2 FLOP per cycle. An estimate: turbo and AVX-512 down-clocking
+// move the real figure.
+double nominal_mhz();
+double peak_gflops_per_core(Isa isa);
 
 // ---- activations (contiguous float arrays; y may equal x) -----------------------------------
 // Same values as dd::UnaryOp. The SIMD paths use fast exp / erf approximations (error below

@@ -104,6 +104,7 @@ struct CudaBackend::Impl {
     uint64_t weights_epoch = 0;  // bumped when a cached weight is replaced (graphs hold its address)
     bool graphs_enabled = true;  // DD_CUDA_GRAPHS=0 turns replay off
     int64_t replays = 0;         // computes that replayed a captured graph (tests read it)
+    double peak_flops = 0;       // nominal, for the precision (see peak_of)
 
     ~Impl() {
         if (stream) cudaStreamSynchronize(stream);
@@ -259,6 +260,17 @@ bool device_present(std::string* why) {
     return false;
 }
 
+// Nominal dense peak: SMs x clock x FLOP per SM per cycle, on the tensor cores (16-bit inputs,
+// F32 accumulation) or the FP32 cores. The per-SM rates are those of the datasheets (A100,
+// A10/A40, L40S, H100); unknown architectures give 0.
+static double peak_of(const cudaDeviceProp& prop, int clock_khz, Precision precision) {
+    const int cc = prop.major * 10 + prop.minor;
+    double per_sm = 0;
+    if (precision == Precision::F32) per_sm = cc == 80 ? 128 : cc <= 90 ? 256 : 0;
+    else per_sm = cc == 80 ? 2048 : cc < 90 ? 1024 : cc == 90 ? 4096 : 0;
+    return per_sm * prop.multiProcessorCount * clock_khz * 1e3;
+}
+
 CudaBackend::CudaBackend(Precision precision, int device) : impl_(std::make_unique<Impl>()) {
     impl_->precision = precision;
     impl_->device = device;
@@ -275,6 +287,9 @@ CudaBackend::CudaBackend(Precision precision, int device) : impl_(std::make_uniq
                 "CUDA backend: device %d (%s) has compute capability %d.%d; this build needs 8.0 or newer "
                 "(Ampere, Ada, Hopper); use the cpu backend",
                 device, prop.name, prop.major, prop.minor);
+    int clock_khz = 0;
+    DD_CUDA_CHECK(cudaDeviceGetAttribute(&clock_khz, cudaDevAttrClockRate, device));
+    impl_->peak_flops = peak_of(prop, clock_khz, precision);
     DD_CUDA_CHECK(cudaSetDevice(device));
     DD_CUDA_CHECK(cudaStreamCreateWithFlags(&impl_->stream, cudaStreamNonBlocking));
     DD_CUBLAS_CHECK(cublasCreate(&impl_->blas));
@@ -300,6 +315,8 @@ std::string CudaBackend::name() const {
 }
 
 int64_t CudaBackend::graph_replays() const { return impl_->replays; }
+
+double CudaBackend::peak_flops() const { return impl_->peak_flops; }
 
 size_t CudaBackend::device_bytes_in_use() const {
     size_t free_b = 0, total_b = 0;

@@ -28,6 +28,7 @@ public:
     size_t naive_bytes() const override { return naive_bytes_; }
     const std::vector<OpStats>& stats() const override { return stats_; }
     const std::vector<StageStats>& stage_stats() const override { return stage_stats_; }
+    double peak_flops() const override;
     // Device memory in use at the end of the last compute (arena, cached weights, scratch pool).
     size_t device_bytes_in_use() const;
     // How many computes replayed a captured CUDA graph (the third and later identical ones).
