@@ -339,18 +339,29 @@ TEST_CASE("cuda backend: attention, head sizes, strided q/k/v, grouped table") {
 }
 
 // The 16-bit precisions take the tensor-core kernel for head size 64 (partial query and key
-// tiles, strided and broadcast k/v, the grouped table) and the F32 kernel for the others.
+// tiles, strided and broadcast k/v, the grouped table), with each way of staging the key tiles,
+// and the F32 kernel for the others.
 TEST_CASE("cuda backend: attention in bf16 and f16 (tensor cores for head size 64)") {
     if (!have_device()) return;
+#ifdef DD_WITH_CUDA
+    struct RestoreStaging {
+        ~RestoreStaging() { cuda::set_attention_staging(cuda::AttnStaging::Auto); }
+    } restore;
     const AttnShape shapes[] = {{64, 3, 130, 200, 2}, {64, 2, 64, 64, 1}, {64, 1, 1, 129, 2}, {64, 2, 300, 5, 1},
                                 {64, 1, 2000, 1500, 1}, {96, 2, 24, 24, 1}};
-    for (const char* be : {"cuda:bf16", "cuda:f16"}) {
-        const double tol = std::string(be) == "cuda:bf16" ? 2e-2 : 3e-3;
-        for (const AttnShape& s : shapes) {
-            Case c;
-            check(c, attention_forms(c, s), tol, "attention D " + std::to_string(s.D) + " lq " + std::to_string(s.lq), be);
+    for (cuda::AttnStaging staging : {cuda::AttnStaging::Packed, cuda::AttnStaging::InPlace}) {
+        cuda::set_attention_staging(staging);
+        const std::string how = staging == cuda::AttnStaging::Packed ? " packed" : " in place";
+        for (const char* be : {"cuda:bf16", "cuda:f16"}) {
+            const double tol = std::string(be) == "cuda:bf16" ? 2e-2 : 3e-3;
+            for (const AttnShape& s : shapes) {
+                Case c;
+                check(c, attention_forms(c, s), tol,
+                      "attention D " + std::to_string(s.D) + " lq " + std::to_string(s.lq) + how, be);
+            }
         }
     }
+#endif
 }
 
 TEST_CASE("cuda backend: resize bilinear (both conventions) and bicubic scale") {

@@ -150,7 +150,7 @@ void run_attention(Ctx& c, const Tensor* t) {
     a.scale = t->fp[0];
     a.out = c.f32(t);
     const int batch = int(q->ne[3]);
-    if (c.precision != Precision::F32 && flash_mma_supported(a)) return flash_mma(a, batch, c.precision, c.stream);
+    if (c.precision != Precision::F32 && flash_mma_supported(a)) return flash_mma(a, int(k->ne[3]), batch, c.precision, c.stream);
     if (a.D <= 16) launch<1, 16>(a, batch, c.stream);
     else if (a.D <= 32) launch<1, 32>(a, batch, c.stream);
     else if (a.D <= 64) launch<2, 32>(a, batch, c.stream);

@@ -41,7 +41,8 @@ __device__ __forceinline__ void stage_kv_rows(const AttnArgs& a, int b, int h, i
 
 // Whether the tensor-core kernel takes these arguments (head size, 16-byte aligned rows).
 bool flash_mma_supported(const AttnArgs& a);
-// softmax(q kᵀ scale) v with q, k, v rounded to `operand` (BF16 or F16), F32 accumulation.
-void flash_mma(const AttnArgs& a, int batch, Precision operand, cudaStream_t s);
+// softmax(q kᵀ scale) v with q, k, v rounded to `operand` (BF16 or F16), F32 accumulation;
+// kv_batch: the batches of k and v (those the group table indexes; batch when ungrouped).
+void flash_mma(const AttnArgs& a, int kv_batch, int batch, Precision operand, cudaStream_t s);
 
 } // namespace dd::cuda

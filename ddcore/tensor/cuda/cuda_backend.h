@@ -43,6 +43,14 @@ private:
     std::vector<StageStats> stage_stats_;
 };
 
+// How the tensor-core attention stages key/value tiles: Auto takes Packed (16-bit copies made
+// first, tiles copied by cp.async) while the copies fit the scratch budget and InPlace (F32
+// rows read and rounded by every block) past it. Forcing one serves tests and comparisons;
+// DD_CUDA_ATTN=packed|inplace sets it at start-up.
+enum class AttnStaging { Auto, Packed, InPlace };
+void set_attention_staging(AttnStaging s);
+AttnStaging attention_staging();
+
 // "cuda", "cuda:f32", "cuda:bf16", "cuda:f16" on GPU `device`.
 std::unique_ptr<Backend> make_cuda_backend(const std::string& name, int device = 0);
 // Whether a CUDA device and a recent enough driver are present; else why not.
