@@ -132,6 +132,9 @@ void run_attention(Ctx& c, const Tensor* t) {
     if (q->ne[1] > 65535 || q->ne[3] > 65535)
         fail_as(ErrorKind::Backend, "CUDA attention: %lld heads x %lld batches of '%s' exceed the grid limit",
                 (long long)q->ne[1], (long long)q->ne[3], q->name.c_str());
+    if (q->ne[2] > INT32_MAX || k->ne[2] * t->ip[0] > INT32_MAX)
+        fail_as(ErrorKind::Backend, "CUDA attention: %lld queries / %lld keys of '%s' exceed the 32-bit token index",
+                (long long)q->ne[2], (long long)(k->ne[2] * t->ip[0]), q->name.c_str());
     AttnArgs a;
     a.q = c.ptr(q);
     a.k = c.ptr(k);

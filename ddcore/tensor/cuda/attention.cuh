@@ -20,7 +20,9 @@ struct AttnArgs {
 // Rows of key/value token t (0 <= t < Lk * ng, groups concatenated) for query batch b, head h:
 // the grouped form reads its kv batch from the table, never gathering the rows.
 __device__ __forceinline__ void kv_rows(const AttnArgs& a, int b, int h, int64_t t, const char** kr, const char** vr) {
-    const int64_t gi = t / a.Lk, tok = t - gi * a.Lk;
+    // t < Lk * ng fits 32 bits; the ungrouped form (uniform across the block) divides nothing.
+    const uint32_t gi = a.ng == 1 ? 0u : uint32_t(t) / uint32_t(a.Lk);
+    const int64_t tok = t - int64_t(gi) * a.Lk;
     const int64_t kb = a.groups ? a.groups[int64_t(b) * a.ng + gi] : b;
     *kr = a.k + kb * a.k_nb[3] + int64_t(h) * a.k_nb[1] + tok * a.k_nb[2];
     *vr = a.v + kb * a.v_nb[3] + int64_t(h) * a.v_nb[1] + tok * a.v_nb[2];
