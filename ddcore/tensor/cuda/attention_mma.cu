@@ -351,15 +351,17 @@ void launch_flash_mma(const AttnArgs& a, int batch, Precision operand, cudaStrea
     else k_flash_mma<__nv_bfloat16><<<grid, kThreads, 0, s>>>(a);
 }
 
-// x (64, H, L, B) F32 at byte strides nb -> packed 16-bit rows [b][h][t] of 128 bytes; the
-// byte strides of the result go to nb. A batch broadcast (stride 0) is packed once.
+// Batches the packed copy of a (64, H, L, B) tensor holds: a broadcast (stride 0) is packed once.
+int packed_batches(const int64_t nb[4], int B) { return nb[3] == 0 ? 1 : B; }
+
+// x (64, H, L, B) F32 at byte strides nb -> packed 16-bit rows [b][h][t] of 128 bytes at y
+// (packed_batches of them); x and nb are pointed at the copy.
 template <class T>
 void pack_heads(cudaStream_t s, const char*& x, int64_t nb[4], int H, int L, int B, T* y) {
-    if (nb[3] == 0) B = 1;
-    const uint32_t chunks = uint32_t(int64_t(B) * H * L * 8);
-    k_pack_heads<T><<<std::min<unsigned>(grid_for(chunks, 256), 65536u * 8), 256, 0, s>>>(x, nb[1], nb[2], nb[3],
-                                                                                          uint32_t(H), uint32_t(L),
-                                                                                          chunks, y);
+    const int pb = packed_batches(nb, B);
+    const uint32_t chunks = uint32_t(int64_t(pb) * H * L * 8);
+    k_pack_heads<T><<<std::min<unsigned>(grid_for(chunks, 256), 65536u * 8), 256, 0, s>>>(
+        x, nb[1], nb[2], nb[3], uint32_t(H), uint32_t(L), chunks, y);
     const int64_t row = 64 * sizeof(T);
     const int64_t packed[4] = {int64_t(sizeof(T)), row * L, row, nb[3] == 0 ? 0 : row * L * H};
     for (int i = 0; i < 4; ++i) nb[i] = packed[i];
@@ -368,8 +370,8 @@ void pack_heads(cudaStream_t s, const char*& x, int64_t nb[4], int H, int L, int
 
 template <class T>
 void launch_flash_mma_packed(AttnArgs a, int kv_batch, int batch, cudaStream_t s) {
-    Scratch k(s, size_t(a.k_nb[3] ? kv_batch : 1) * a.H * a.Lk * 64 * sizeof(T));
-    Scratch v(s, size_t(a.v_nb[3] ? kv_batch : 1) * a.H * a.Lk * 64 * sizeof(T));
+    const size_t per_batch = size_t(a.H) * a.Lk * 64 * sizeof(T);
+    Scratch k(s, per_batch * packed_batches(a.k_nb, kv_batch)), v(s, per_batch * packed_batches(a.v_nb, kv_batch));
     pack_heads(s, a.k, a.k_nb, a.H, a.Lk, kv_batch, k.as<T>());
     pack_heads(s, a.v, a.v_nb, a.H, a.Lk, kv_batch, v.as<T>());
     const dim3 grid(unsigned((a.Lq + kTileQ - 1) / kTileQ), unsigned(a.H), unsigned(batch));
