@@ -2,12 +2,14 @@
 // SIMD path this machine has, the weight types the shape allows, and one and two threads.
 #include <doctest/doctest.h>
 
+#include <cstdlib>
 #include <random>
 #include <vector>
 
 #include "kernel_test_util.h"
 #include "tensor/cpu/gemm.h"
 #include "tensor/cpu/kernels.h"
+#include "tensor/env_choice.h"
 #include "tensor/error.h"
 
 using namespace dd;
@@ -269,4 +271,19 @@ TEST_CASE("conv_transpose2d_kxk matches the block scatter definition") {
                 }
             }
     }
+}
+
+TEST_CASE("env_choice: DD_CONV's values select the conv path, anything else is Auto") {
+    const auto read = [](const char* value) {
+        if (value) setenv("DD_TEST_CHOICE", value, 1);
+        else unsetenv("DD_TEST_CHOICE");
+        return env_choice<cpu::ConvPath>("DD_TEST_CHOICE", {"gemm", "winograd"});
+    };
+    CHECK(read("gemm") == cpu::ConvPath::Gemm);
+    CHECK(read("winograd") == cpu::ConvPath::Winograd);
+    CHECK(read(nullptr) == cpu::ConvPath::Auto);
+    CHECK(read("") == cpu::ConvPath::Auto);
+    CHECK(read("Winograd") == cpu::ConvPath::Auto);  // names are exact, as documented
+    CHECK(read("gemmx") == cpu::ConvPath::Auto);
+    unsetenv("DD_TEST_CHOICE");
 }

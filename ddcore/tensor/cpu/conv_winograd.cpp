@@ -13,9 +13,9 @@
 #include <omp.h>
 
 #include <algorithm>
-#include <cstdlib>
 #include <cstring>
 
+#include "../env_choice.h"
 #include "../quant.h"
 #include "conv_impl.h"
 #include "dequant_k.h"
@@ -25,12 +25,7 @@ namespace dd::cpu {
 namespace {
 // DD_CONV=gemm or DD_CONV=winograd forces the path for every eligible convolution (to compare
 // the two, or to run a whole model through one of them).
-ConvPath g_conv_path = [] {
-    const char* env = std::getenv("DD_CONV");
-    if (env && std::strcmp(env, "gemm") == 0) return ConvPath::Gemm;
-    if (env && std::strcmp(env, "winograd") == 0) return ConvPath::Winograd;
-    return ConvPath::Auto;
-}();
+ConvPath g_conv_path = env_choice<ConvPath>("DD_CONV", {"gemm", "winograd"});
 }
 
 void set_conv_path(ConvPath p) { g_conv_path = p; }

@@ -14,9 +14,8 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstdlib>
-#include <cstring>
 
+#include "../env_choice.h"
 #include "attention.cuh"
 #include "cuda_backend.h"
 
@@ -388,12 +387,7 @@ bool flash_mma_supported(const AttnArgs& a) {
     return a.q_nb[0] == 4 && a.k_nb[0] == 4 && a.v_nb[0] == 4;
 }
 
-static AttnStaging g_staging = [] {
-    const char* env = std::getenv("DD_CUDA_ATTN");
-    if (env && std::strcmp(env, "packed") == 0) return AttnStaging::Packed;
-    if (env && std::strcmp(env, "inplace") == 0) return AttnStaging::InPlace;
-    return AttnStaging::Auto;
-}();
+static AttnStaging g_staging = env_choice<AttnStaging>("DD_CUDA_ATTN", {"packed", "inplace"});
 
 void set_attention_staging(AttnStaging s) { g_staging = s; }
 AttnStaging attention_staging() { return g_staging; }
