@@ -494,6 +494,40 @@ TEST_CASE("cuda backend: graph replay after the table buffer moves, a weight cha
     cancel.progress = [](int done, int, int) { return done < 2; };
     CHECK_THROWS_WITH_AS(dev->compute(k.g, cancel), "cancelled", Error);
     for (int round = 0; round < 4; ++round) compare_once(dev, k.g, yk, tol, "after cancel round " + std::to_string(round));
+
+    // 4. Graphs alike in every node and address, unlike in a leaf's shape: P adds a full
+    //    (64, 8) operand, Q broadcasts a (64, 1) one from the same input-buffer offset. Q must
+    //    not replay P's graph, whose kernel reads the operand as (64, 8).
+    auto added = [](Case& c, int64_t rows_b) {
+        Tensor* o = add(c.input(64, 8), c.input(64, rows_b));
+        c.g.output(o);
+        return o;
+    };
+    Case p;
+    Tensor* op = added(p, 8);
+    for (int round = 0; round < 3; ++round) compare_once(dev, p.g, op, tol, "full add round " + std::to_string(round));
+    Case q;
+    Tensor* oq = added(q, 1);
+    const int64_t before_q = replays(dev);
+    compare_once(dev, q.g, oq, tol, "broadcast add after the full one");
+    if (before_q >= 0) CHECK_MESSAGE(replays(dev) == before_q, "the broadcast add replayed the full add's graph");
+
+#ifdef DD_WITH_CUDA
+    // 5. A forced attention staging launches other kernels: a graph captured under the
+    //    default is not replayed once the staging changes.
+    struct RestoreStaging {
+        ~RestoreStaging() { cuda::set_attention_staging(cuda::AttnStaging::Auto); }
+    } restore;
+    Case s;
+    Tensor* qs = s.input(64, 2, 96, 2);
+    Tensor* os = attention(qs, qs, qs, 0.125f, nullptr, 1);
+    s.g.output(os);
+    for (int round = 0; round < 3; ++round) compare_once(dev, s.g, os, tol, "attention round " + std::to_string(round));
+    cuda::set_attention_staging(cuda::AttnStaging::InPlace);
+    const int64_t before_s = replays(dev);
+    compare_once(dev, s.g, os, tol, "attention in place after the default");
+    CHECK_MESSAGE(replays(dev) == before_s, "a changed attention staging replayed the old graph");
+#endif
 }
 
 TEST_CASE("cuda backend: bf16 and f16 precisions") {

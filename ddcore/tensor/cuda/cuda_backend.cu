@@ -161,10 +161,12 @@ struct CudaBackend::Impl {
 };
 
 // Everything a captured launch sequence depends on: every node's op, parameters, shapes,
-// strides and device addresses (its own and its sources', with their types), the table
-// buffer and offsets, the precision and the weight cache's epoch (converted copies are baked
-// into a graph by address). Equal keys launch identical kernels on identical memory; only
-// buffer contents (inputs, tables) differ, and those are uploaded before the graph runs.
+// strides, whether it has a table, and device addresses; its sources' addresses, types,
+// shapes and strides (leaves are not in plan.order, yet kernels read their ne/nb); the table
+// buffer and offsets, the precision, the attention staging and the weight cache's epoch
+// (converted copies are baked into a graph by address). Equal keys launch identical kernels
+// on identical memory; only buffer contents (inputs, tables) differ, and those are uploaded
+// before the graph runs.
 uint64_t CudaBackend::Impl::launch_key(const MemoryPlan& plan, const unsigned char* tables) const {
     uint64_t h = 1469598103934665603ull ^ uint64_t(precision);
     auto mix = [&h](const void* p, size_t n) {
@@ -176,6 +178,8 @@ uint64_t CudaBackend::Impl::launch_key(const MemoryPlan& plan, const unsigned ch
     };
     mix(&tables, sizeof tables);
     mix(&weights_epoch, sizeof weights_epoch);
+    const AttnStaging staging = attention_staging();
+    mix(&staging, sizeof staging);
     for (const Tensor* t : plan.order) {
         const char* a = addr[size_t(t->id)];
         mix(&t->op, sizeof t->op);
@@ -186,10 +190,15 @@ uint64_t CudaBackend::Impl::launch_key(const MemoryPlan& plan, const unsigned ch
         mix(t->fp, sizeof t->fp);
         mix(&a, sizeof a);
         mix(&table_off[size_t(t->id)], sizeof(size_t));
+        const bool has_table = t->table != nullptr;
+        mix(&has_table, sizeof has_table);
         for (const Tensor* src : t->src) {
             const char* sa = src ? addr[size_t(src->id)] : nullptr;
             mix(&sa, sizeof sa);
-            if (src) mix(&src->type, sizeof src->type);
+            if (!src) continue;
+            mix(&src->type, sizeof src->type);
+            mix(src->ne, sizeof src->ne);
+            mix(src->nb, sizeof src->nb);
         }
     }
     return h == 0 ? 1 : h;
@@ -206,15 +215,21 @@ void CudaBackend::Impl::capture_and_launch(const MemoryPlan& plan, Ctx& c, const
     DD_CUDA_CHECK(cudaStreamBeginCapture(stream, cudaStreamCaptureModeThreadLocal));
     cudaGraph_t graph = nullptr;
     bool captured = true;
-    try {
-        launch_nodes(plan, c, opt);
-    } catch (const Error& e) {
+    auto abandon_capture = [&] {
         cudaStreamEndCapture(stream, &graph);
         if (graph) cudaGraphDestroy(graph);
         graph = nullptr;
         cudaGetLastError();
+    };
+    try {
+        launch_nodes(plan, c, opt);
+    } catch (const Error& e) {
+        abandon_capture();
         if (e.kind() == ErrorKind::Cancelled) throw;
         captured = false;
+    } catch (...) {  // bad_alloc, a progress callback's own exception: the stream must not stay capturing
+        abandon_capture();
+        throw;
     }
     if (captured) {
         captured = cudaStreamEndCapture(stream, &graph) == cudaSuccess && graph &&
