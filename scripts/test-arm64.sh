@@ -10,7 +10,7 @@ mkdir -p $BUILD/host-include
 for d in doctest nlohmann; do ln -sfn /usr/include/$d $BUILD/host-include/$d; done
 cmake -S . -B $BUILD -DCMAKE_TOOLCHAIN_FILE=scripts/aarch64-toolchain.cmake \
       -DCMAKE_CXX_FLAGS="-isystem $PWD/$BUILD/host-include" -DDOCTEST_INCLUDE=$PWD/$BUILD/host-include -DDD_TEST_TOOL_DEPS=OFF >/dev/null
-tests=(test_quant test_matmul test_matmul_int8 test_dequant_k test_conv test_attention test_graph_ops test_gguf)
+tests=(test_quant test_quant_k test_matmul test_matmul_int8 test_dequant_k test_conv test_attention test_graph_ops test_gguf)
 cmake --build $BUILD -j "$(nproc)" --target "${tests[@]}"
 export QEMU_LD_PREFIX=/usr/aarch64-linux-gnu
 fail=0

@@ -1,4 +1,4 @@
-// Helpers shared by the GGUF tests: a byte checksum (TempDir, file reads and writes: test_util.h).
+// Helpers shared by the GGUF tests (TempDir, file reads and writes, the fnv1a checksum: test_util.h).
 #pragma once
 #include <cstdint>
 #include <filesystem>
@@ -11,14 +11,6 @@
 
 namespace ddtest {
 
-
-// FNV-1a, 64 bit: cheap to reproduce in the Python check.
-inline uint64_t fnv1a(const void* data, size_t n) {
-    const uint8_t* p = static_cast<const uint8_t*>(data);
-    uint64_t h = 0xcbf29ce484222325ull;
-    for (size_t i = 0; i < n; i++) h = (h ^ p[i]) * 0x100000001b3ull;
-    return h;
-}
 
 // Deterministic pseudo-random bytes.
 inline std::vector<uint8_t> pattern_bytes(size_t n, uint32_t seed) {

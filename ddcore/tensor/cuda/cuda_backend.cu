@@ -33,6 +33,9 @@ size_t blob_append(std::vector<unsigned char>& blob, const void* data, size_t by
 
 namespace {
 
+// 64-bit FNV-1a: the weight samples and the graph launch key.
+constexpr uint64_t kFnvBasis = 0xcbf29ce484222325ull, kFnvPrime = 0x100000001b3ull;
+
 // Grow-only device buffer (arena, inputs, tables); growing first waits for queued work.
 class DeviceBuffer {
 public:
@@ -119,10 +122,10 @@ struct CudaBackend::Impl {
 
     static uint64_t sample_of(const void* p, size_t bytes) {
         const auto* b = static_cast<const unsigned char*>(p);
-        uint64_t h = 1469598103934665603ull ^ bytes;
+        uint64_t h = kFnvBasis ^ bytes;
         for (int i = 0; i < 32 && bytes; ++i) {  // 32 bytes spread over the tensor, FNV-1a
             h ^= b[size_t(i) * (bytes - 1) / 31];
-            h *= 1099511628211ull;
+            h *= kFnvPrime;
         }
         return h;
     }
@@ -168,12 +171,12 @@ struct CudaBackend::Impl {
 // on identical memory; only buffer contents (inputs, tables) differ, and those are uploaded
 // before the graph runs.
 uint64_t CudaBackend::Impl::launch_key(const MemoryPlan& plan, const unsigned char* tables) const {
-    uint64_t h = 1469598103934665603ull ^ uint64_t(precision);
+    uint64_t h = kFnvBasis ^ uint64_t(precision);
     auto mix = [&h](const void* p, size_t n) {
         const auto* b = static_cast<const unsigned char*>(p);
         for (size_t i = 0; i < n; ++i) {
             h ^= b[i];
-            h *= 1099511628211ull;
+            h *= kFnvPrime;
         }
     };
     mix(&tables, sizeof tables);
