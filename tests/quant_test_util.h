@@ -1,12 +1,18 @@
 // Helpers shared by the quantization tests: an exact, libm-free input generator, the
-// golden input rows behind the ggml hashes, and whole-vector quantize / dequantize.
+// golden input rows behind the ggml hashes, whole-vector quantize / dequantize, and the
+// golden-hash check.
 #pragma once
 #include <cmath>
 #include <cstdint>
+#include <initializer_list>
+#include <string>
 #include <vector>
+
+#include <doctest/doctest.h>
 
 #include "tensor/dtype.h"
 #include "tensor/quant.h"
+#include "test_util.h"
 
 namespace ddtest {
 
@@ -72,6 +78,22 @@ inline std::vector<float> dequantize(dd::DType t, const std::vector<uint8_t>& q,
 
 inline std::vector<float> round_trip(dd::DType t, const std::vector<float>& x) {
     return dequantize(t, quantize(t, x), x.size());
+}
+
+// Hashes (fnv1a) of a type's quantized bytes of x and of their dequantized floats.
+struct GoldenHash {
+    dd::DType t;
+    uint64_t quant, dequant;
+};
+
+inline void check_golden_hashes(const std::vector<float>& x, std::initializer_list<GoldenHash> golden) {
+    for (const GoldenHash& g : golden) {
+        CAPTURE(std::string(dd::dtype_name(g.t)));
+        const std::vector<uint8_t> q = quantize(g.t, x);
+        CHECK(fnv1a(q.data(), q.size()) == g.quant);
+        const std::vector<float> y = dequantize(g.t, q, x.size());
+        CHECK(fnv1a(y.data(), y.size() * 4) == g.dequant);
+    }
 }
 
 } // namespace ddtest

@@ -561,19 +561,11 @@ TEST_CASE("quantized bytes match ggml's reference quantizers (golden hashes)") {
     const int nblocks = 420;
     const std::vector<float> x = golden_input(nblocks);
     CHECK(fnv1a(x.data(), x.size() * 4) == 0xc41060c5455cb002ULL); // the input itself, so a drift is caught here
-    struct Golden { DType t; uint64_t quant, dequant; };
-    const Golden golden[] = {
+    check_golden_hashes(x, {
         {DType::Q4_0, 0xed509708540af9deULL, 0x715c87eef4ad2c37ULL},
         {DType::Q4_1, 0x08a94be0d58b0a42ULL, 0x5f7d68ac0f7bad4dULL},
         {DType::Q5_0, 0x2deed08dc1f9db13ULL, 0x9ce73d4889800253ULL},
         {DType::Q5_1, 0xffac79fae1d9a809ULL, 0x31d8ecd583a44900ULL},
         {DType::Q8_0, 0x3d04e64f2bc4da8cULL, 0xa379f0e886137579ULL},
-    };
-    for (const Golden& g : golden) {
-        CAPTURE(std::string(dtype_name(g.t)));
-        const std::vector<uint8_t> q = quantize(g.t, x);
-        CHECK(fnv1a(q.data(), q.size()) == g.quant);
-        const std::vector<float> y = dequantize(g.t, q, x.size());
-        CHECK(fnv1a(y.data(), y.size() * 4) == g.dequant);
-    }
+    });
 }

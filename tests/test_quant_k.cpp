@@ -306,17 +306,9 @@ TEST_CASE("k-quant bytes match ggml's quantize_row_q*_K_ref (golden hashes)") {
     const std::vector<float> x = kquant_input();
     REQUIRE(x.size() == 88 * size_t(QK_K));
     CHECK(fnv1a(x.data(), x.size() * 4) == 0x88053b1eab63e4b6ULL);
-    struct Golden { DType t; uint64_t quant, dequant; };
-    const Golden golden[] = {
+    check_golden_hashes(x, {
         {DType::Q4_K, 0x92c55cb2812c9543ULL, 0xbe6d5d886f81eedbULL},
         {DType::Q5_K, 0xe8f0d67d811122e3ULL, 0x6da61c33db34e83fULL},
         {DType::Q6_K, 0xe0bc37f78597c423ULL, 0x43bf5003b28f23a8ULL},
-    };
-    for (const Golden& g : golden) {
-        CAPTURE(std::string(dtype_name(g.t)));
-        const std::vector<uint8_t> q = quantize(g.t, x);
-        CHECK(fnv1a(q.data(), q.size()) == g.quant);
-        const std::vector<float> y = dequantize(g.t, q, x.size());
-        CHECK(fnv1a(y.data(), y.size() * 4) == g.dequant);
-    }
+    });
 }
