@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "model/hparams.h"
 #include "pipeline/postprocess.h"
 #include "tensor/error.h"
 #include "tensor/safetensors.h"
@@ -35,6 +36,22 @@ size_t count_diff(const std::vector<uint8_t>& a, const std::vector<float>& b) {
 }
 
 } // namespace
+
+TEST_CASE("postprocess_options takes the model's sky and ROE settings") {
+    PreprocParams pre;
+    pre.sky_threshold = 0.45f;
+    pre.sky_cap = 200.0f;
+    pre.roe_lidar_min = 0.5f;
+    pre.roe_resolution = 64;
+    pre.roe_truncation = 0.8f;
+    const PostprocessOptions po = postprocess_options(pre);
+    CHECK(po.sky_threshold == 0.45f);
+    CHECK(po.sky_cap == 200.0f);
+    CHECK(po.lidar_min == 0.5f);
+    CHECK(po.roe.resolution == 64);
+    CHECK(po.roe.truncation == 0.8f);
+    CHECK(po.sky_quantile == PostprocessOptions{}.sky_quantile);  // not a model setting
+}
 
 TEST_CASE("postprocess: drivingdepth-tiny nested.* and output.*") {
     auto in = SafetensorsFile::open(ddtest::data_dir() + "/drivingdepth-tiny/inputs.safetensors");

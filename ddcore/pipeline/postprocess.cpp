@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "model/hparams.h"
 #include "tensor/error.h"
 
 namespace dd {
@@ -27,6 +28,16 @@ float non_sky_quantile(const float* depth, const uint8_t* sky_mask, int64_t n, f
         if (!sky_mask[i]) v.push_back(depth[i]);
     if (v.empty()) fail("sky fill: every one of the %lld pixels is sky, so there is no depth to fill it with", (long long)n);
     return quantile_linear(v, q);
+}
+
+PostprocessOptions postprocess_options(const PreprocParams& pre) {
+    PostprocessOptions po;
+    po.sky_threshold = pre.sky_threshold;
+    po.sky_cap = pre.sky_cap;
+    po.lidar_min = pre.roe_lidar_min;
+    po.roe.resolution = pre.roe_resolution;
+    po.roe.truncation = pre.roe_truncation;
+    return po;
 }
 
 NestedOutputs postprocess_nested(const NestedInputs& in, const PostprocessOptions& opt) {

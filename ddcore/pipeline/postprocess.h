@@ -16,6 +16,11 @@ struct PostprocessOptions {
     RoeOptions roe;
 };
 
+struct PreprocParams;
+// The options a model's GGUF asks for (sky threshold and cap, ROE's LiDAR floor, resolution
+// and truncation).
+PostprocessOptions postprocess_options(const PreprocParams& pre);
+
 // sky_mask[i] = sky[i] >= threshold (1 = sky).
 std::vector<uint8_t> sky_mask_from(const float* sky, int64_t n, float threshold);
 

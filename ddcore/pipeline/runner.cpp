@@ -171,12 +171,7 @@ RunResult run_clip(const GgufFile& model, const HParams& hp, const ClipData& cli
         ni.n_images = clip.S();
         ni.height = clip.H;
         ni.width = clip.W;
-        PostprocessOptions po;
-        po.sky_threshold = hp.pre.sky_threshold;
-        po.sky_cap = hp.pre.sky_cap;
-        po.lidar_min = hp.pre.roe_lidar_min;
-        po.roe.resolution = hp.pre.roe_resolution;
-        po.roe.truncation = hp.pre.roe_truncation;
+        const PostprocessOptions po = postprocess_options(hp.pre);
         NestedOutputs o = postprocess_nested(ni, po);
         r.depth = std::move(o.depth);
         r.depth_conf = std::move(o.depth_conf);

@@ -158,7 +158,7 @@ int bench_model(const std::vector<std::string>& args) {
         ni.n_images = clip.S();
         ni.height = clip.H;
         ni.width = clip.W;
-        PostprocessOptions po;
+        PostprocessOptions po = postprocess_options(hp.pre);
         po.roe.allow_empty = true;  // random weights may call every pixel sky
         try {
             postprocess_nested(ni, po);

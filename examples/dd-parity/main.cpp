@@ -179,12 +179,7 @@ int run(const Options& o) {
         ni.n_images = clip.S();
         ni.height = clip.H;
         ni.width = clip.W;
-        PostprocessOptions po;
-        po.sky_threshold = hp.pre.sky_threshold;
-        po.sky_cap = hp.pre.sky_cap;
-        po.lidar_min = hp.pre.roe_lidar_min;
-        po.roe.resolution = hp.pre.roe_resolution;
-        po.roe.truncation = hp.pre.roe_truncation;
+        const PostprocessOptions po = postprocess_options(hp.pre);
         const NestedOutputs r = postprocess_nested(ni, po);
         // Values after s_g get 2e-4: the fixture README admits the neighbouring ROE candidate.
         const double after_sg = std::max(o.tol, 2e-4);
