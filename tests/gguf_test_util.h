@@ -11,7 +11,6 @@
 
 namespace ddtest {
 
-
 // Deterministic pseudo-random bytes.
 inline std::vector<uint8_t> pattern_bytes(size_t n, uint32_t seed) {
     std::vector<uint8_t> v(n);
