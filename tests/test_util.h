@@ -15,16 +15,12 @@
 #include <system_error>
 #include <vector>
 
+#include "tensor/fnv1a.h"
+
 namespace ddtest {
 
-// FNV-1a, 64 bit: a byte checksum cheap to reproduce in Python (the GGUF check, the golden
-// quantizer hashes).
-inline uint64_t fnv1a(const void* data, size_t n) {
-    const uint8_t* p = static_cast<const uint8_t*>(data);
-    uint64_t h = 0xcbf29ce484222325ull;
-    for (size_t i = 0; i < n; i++) h = (h ^ p[i]) * 0x100000001b3ull;
-    return h;
-}
+// The checksum of the GGUF check and the golden quantizer hashes.
+using dd::fnv1a;
 
 inline std::vector<float> random_floats(size_t n, uint32_t seed, float lo = -1.0f, float hi = 1.0f) {
     std::mt19937 rng(seed);

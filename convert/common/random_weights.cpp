@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include "tensor/fnv1a.h"
+
 namespace dd {
 
 namespace {
@@ -12,12 +14,6 @@ uint64_t splitmix64(uint64_t x) {
     x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ull;
     x = (x ^ (x >> 27)) * 0x94d049bb133111ebull;
     return x ^ (x >> 31);
-}
-
-uint64_t name_hash(const std::string& s) {  // FNV-1a
-    uint64_t h = 0xcbf29ce484222325ull;
-    for (unsigned char c : s) h = (h ^ c) * 0x100000001b3ull;
-    return h;
 }
 
 int64_t fan_in(const TensorSpec& s) {
@@ -46,7 +42,7 @@ FloatReader random_reader(const TensorSpec& spec, uint64_t seed) {
     case TensorKind::LayerScale: constant = 0.1f; break;
     case TensorKind::Scalar: constant = 0.5f; break;
     }
-    const uint64_t key = splitmix64(seed ^ name_hash(spec.gguf));
+    const uint64_t key = splitmix64(seed ^ fnv1a(spec.gguf.data(), spec.gguf.size()));
     const float half_width = stddev * std::sqrt(3.0f);  // uniform(-a, a) has std a / sqrt(3)
     return [key, half_width, constant](int64_t first, int64_t n, float* out) {
         if (half_width == 0) {

@@ -8,6 +8,7 @@
 #include <unordered_map>
 
 #include "../cpu/node_ops.h"
+#include "../fnv1a.h"
 #include "../planner.h"
 #include "common.cuh"
 #include "ops.cuh"
@@ -32,9 +33,6 @@ size_t blob_append(std::vector<unsigned char>& blob, const void* data, size_t by
 }
 
 namespace {
-
-// 64-bit FNV-1a: the weight samples and the graph launch key.
-constexpr uint64_t kFnvBasis = 0xcbf29ce484222325ull, kFnvPrime = 0x100000001b3ull;
 
 // Grow-only device buffer (arena, inputs, tables); growing first waits for queued work.
 class DeviceBuffer {
@@ -122,11 +120,9 @@ struct CudaBackend::Impl {
 
     static uint64_t sample_of(const void* p, size_t bytes) {
         const auto* b = static_cast<const unsigned char*>(p);
-        uint64_t h = kFnvBasis ^ bytes;
-        for (int i = 0; i < 32 && bytes; ++i) {  // 32 bytes spread over the tensor, FNV-1a
-            h ^= b[size_t(i) * (bytes - 1) / 31];
-            h *= kFnvPrime;
-        }
+        uint64_t h = kFnv1aBasis ^ bytes;
+        for (int i = 0; i < 32 && bytes; ++i)  // 32 bytes spread over the tensor
+            h = fnv1a_byte(h, b[size_t(i) * (bytes - 1) / 31]);
         return h;
     }
 
@@ -171,14 +167,8 @@ struct CudaBackend::Impl {
 // on identical memory; only buffer contents (inputs, tables) differ, and those are uploaded
 // before the graph runs.
 uint64_t CudaBackend::Impl::launch_key(const MemoryPlan& plan, const unsigned char* tables) const {
-    uint64_t h = kFnvBasis ^ uint64_t(precision);
-    auto mix = [&h](const void* p, size_t n) {
-        const auto* b = static_cast<const unsigned char*>(p);
-        for (size_t i = 0; i < n; ++i) {
-            h ^= b[i];
-            h *= kFnvPrime;
-        }
-    };
+    uint64_t h = kFnv1aBasis ^ uint64_t(precision);
+    auto mix = [&h](const void* p, size_t n) { h = fnv1a(p, n, h); };
     mix(&tables, sizeof tables);
     mix(&weights_epoch, sizeof weights_epoch);
     const AttnStaging staging = attention_staging();
