@@ -5,6 +5,7 @@
 #include <cstring>
 #include <string>
 
+#include "cli_args.h"
 #include "convert.h"
 #include "presets.h"
 #include "tensor/error.h"
@@ -54,62 +55,51 @@ std::string skipped(const dd::ConvertReport& r) {
     return s.empty() ? s : " (" + s + " skipped)";
 }
 
-[[noreturn]] void usage_error(const std::string& msg) {
-    std::fprintf(stderr, "dd-convert: %s\n(run dd-convert --help for usage)\n", msg.c_str());
-    std::exit(2);
-}
-
 } // namespace
 
 int main(int argc, char** argv) {
     dd::ConvertOptions o;
     bool quiet = false;
-    auto value = [&](int& i) -> std::string {
-        if (i + 1 >= argc) usage_error(std::string(argv[i]) + " needs a value");
-        return argv[++i];
-    };
+    dd::cli::Args args("dd-convert", argc, argv, "\n(run dd-convert --help for usage)");
     try {
-        for (int i = 1; i < argc; i++) {
-            const std::string a = argv[i];
+        while (args.next()) {
+            const std::string& a = args.arg();
             if (a == "-h" || a == "--help") {
                 usage(stdout);
                 return 0;
             } else if (a == "--config") {
-                o.config = value(i);
+                o.config = args.value();
             } else if (a == "--preset") {
-                o.preset = value(i);
+                o.preset = args.value();
             } else if (a == "--merge") {
-                o.merges.push_back(value(i));
+                o.merges.push_back(args.value());
             } else if (a == "--out" || a == "-o") {
-                o.out = value(i);
+                o.out = args.value();
             } else if (a == "--type") {
-                o.type = dd::parse_output_type(value(i), "--type");
+                o.type = dd::parse_output_type(args.value(), "--type");
             } else if (a == "--keep") {
-                o.keeps.push_back(dd::parse_keep_rule(value(i)));
+                o.keeps.push_back(dd::parse_keep_rule(args.value()));
             } else if (a == "--random") {
                 o.random = true;
             } else if (a == "--seed") {
-                const std::string v = value(i);
-                char* end = nullptr;
-                o.seed = std::strtoull(v.c_str(), &end, 10);
-                if (v.empty() || *end) usage_error("--seed '" + v + "' is not a number");
+                o.seed = args.unsigned64();
             } else if (a == "--allow-unexpected") {
                 o.allow_unexpected = true;
             } else if (a == "--dry-run") {
                 o.dry_run = true;
             } else if (a == "--quiet" || a == "-q") {
                 quiet = true;
-            } else if (!a.empty() && a[0] == '-') {
-                usage_error("unknown option '" + a + "'");
+            } else if (args.is_option()) {
+                args.fail("unknown option '" + a + "'");
             } else if (o.input.empty()) {
                 o.input = a;
             } else {
-                usage_error("more than one input file ('" + o.input + "', '" + a + "'); use --merge for more");
+                args.fail("more than one input file ('" + o.input + "', '" + a + "'); use --merge for more");
             }
         }
-        if (o.random && (!o.input.empty() || !o.merges.empty())) usage_error("--random takes no input checkpoint");
-        if (!o.random && o.input.empty()) usage_error("no input checkpoint");
-        if (o.out.empty() && !o.dry_run) usage_error("no output: pass --out OUT.gguf");
+        if (o.random && (!o.input.empty() || !o.merges.empty())) args.fail("--random takes no input checkpoint");
+        if (!o.random && o.input.empty()) args.fail("no input checkpoint");
+        if (o.out.empty() && !o.dry_run) args.fail("no output: pass --out OUT.gguf");
         if (quiet) o.log = nullptr;
 
         const auto t0 = std::chrono::steady_clock::now();

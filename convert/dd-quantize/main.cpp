@@ -4,6 +4,7 @@
 #include <string>
 #include <vector>
 
+#include "cli_args.h"
 #include "requantize.h"
 #include "tensor/error.h"
 
@@ -22,35 +23,30 @@ void usage(FILE* out) {
         dd::output_type_list().c_str());
 }
 
-[[noreturn]] void usage_error(const std::string& msg) {
-    std::fprintf(stderr, "dd-quantize: %s\n(run dd-quantize --help for usage)\n", msg.c_str());
-    std::exit(2);
-}
-
 } // namespace
 
 int main(int argc, char** argv) {
     dd::RequantizeOptions o;
     std::vector<std::string> pos;
     bool quiet = false;
+    dd::cli::Args args("dd-quantize", argc, argv, "\n(run dd-quantize --help for usage)");
     try {
-        for (int i = 1; i < argc; i++) {
-            const std::string a = argv[i];
+        while (args.next()) {
+            const std::string& a = args.arg();
             if (a == "-h" || a == "--help") {
                 usage(stdout);
                 return 0;
             } else if (a == "--keep") {
-                if (i + 1 >= argc) usage_error("--keep needs a value");
-                o.keeps.push_back(dd::parse_keep_rule(argv[++i]));
+                o.keeps.push_back(dd::parse_keep_rule(args.value()));
             } else if (a == "--quiet" || a == "-q") {
                 quiet = true;
-            } else if (!a.empty() && a[0] == '-') {
-                usage_error("unknown option '" + a + "'");
+            } else if (args.is_option()) {
+                args.fail("unknown option '" + a + "'");
             } else {
                 pos.push_back(a);
             }
         }
-        if (pos.size() != 3) usage_error("expected IN.gguf OUT.gguf TYPE");
+        if (pos.size() != 3) args.fail("expected IN.gguf OUT.gguf TYPE");
         o.in = pos[0];
         o.out = pos[1];
         o.type = dd::parse_output_type(pos[2], "TYPE");

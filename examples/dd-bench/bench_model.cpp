@@ -9,6 +9,7 @@
 #include <cstring>
 #include <random>
 
+#include "cli_args.h"
 #include "model/cam_enc.h"
 #include "model/network.h"
 #include "pipeline/postprocess.h"
@@ -70,25 +71,20 @@ int bench_model(const std::vector<std::string>& args) {
     clip.V = 6;
     int threads = 0, runs = 1;
     std::string backend_name = "cpu";
-    for (size_t i = 0; i < args.size(); ++i) {
-        const std::string& a = args[i];
-        auto value = [&]() -> std::string {
-            if (i + 1 >= args.size()) fail("option %s needs a value", a.c_str());
-            return args[++i];
-        };
-        if (a == "--frames") clip.T = std::atoi(value().c_str());
-        else if (a == "--views") clip.V = std::atoi(value().c_str());
-        else if (a == "--threads") threads = std::atoi(value().c_str());
-        else if (a == "--backend") backend_name = value();
-        else if (a == "--runs") runs = std::atoi(value().c_str());
-        else if (!a.empty() && a[0] == '-') fail("unknown option '%s'", a.c_str());
+    dd::cli::Args cli("dd-bench model", args);
+    while (cli.next()) {
+        const std::string& a = cli.arg();
+        if (a == "--frames") clip.T = int(cli.integer(1, 1000));
+        else if (a == "--views") clip.V = int(cli.integer(1, 1000));
+        else if (a == "--threads") threads = int(cli.integer(0, 4096));
+        else if (a == "--backend") backend_name = cli.value();
+        else if (a == "--runs") runs = int(cli.integer(1, 1000));
+        else if (cli.is_option()) cli.fail("unknown option '" + a + "'");
         else path = a;
     }
     if (path.empty())
-        fail("usage: dd-bench model MODEL.gguf [--frames T] [--views V] [--threads N] [--backend cpu|cuda|cuda:bf16]\n"
+        cli.fail("usage: dd-bench model MODEL.gguf [--frames T] [--views V] [--threads N] [--backend cpu|cuda|cuda:bf16]\n"
              "       [--runs N]  (N > 1: the first run warms up, e.g. uploads weights to the GPU; the last is reported)");
-    if (runs < 1) fail("--runs must be positive");
-    if (clip.T < 1 || clip.V < 1) fail("--frames and --views must be positive");
     auto t_load = std::chrono::steady_clock::now();
     auto model = GgufFile::open(path);
     const HParams hp = read_hparams(*model);

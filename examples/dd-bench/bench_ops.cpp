@@ -10,6 +10,7 @@
 #include <sstream>
 #include <thread>
 
+#include "cli_args.h"
 #include "tensor/cpu/kernels.h"
 #include "tensor/error.h"
 #include "tensor/quant.h"
@@ -72,41 +73,46 @@ int bench_ops(const std::vector<std::string>& args) {
     bool full = false;
     int64_t tokens = 0;  // --tokens: M of the matmuls (0: by --full)
     int reps = 3;
-    for (size_t i = 0; i < args.size(); ++i) {
-        const std::string& a = args[i];
-        auto value = [&]() -> std::string {
-            if (i + 1 >= args.size()) fail("option %s needs a value", a.c_str());
-            return args[++i];
-        };
+    dd::cli::Args cli("dd-bench ops", args);
+    while (cli.next()) {
+        const std::string& a = cli.arg();
         if (a == "--threads") {
             thread_counts.clear();
-            for (auto& t : split(value())) thread_counts.push_back(std::atoi(t.c_str()));
+            for (const std::string& t : split(cli.value())) {
+                long long n = 0;
+                if (!dd::cli::parse_int(t, &n) || n < 1 || n > 4096)
+                    cli.fail("--threads takes counts in [1, 4096] separated by commas, got '" + t + "'");
+                thread_counts.push_back(int(n));
+            }
         } else if (a == "--types") {
-            types = split(value());
+            types = split(cli.value());
+            for (const std::string& tname : types) {
+                DType t;
+                if (!dtype_from_name(tname, &t)) cli.fail("unknown --types entry '" + tname + "'");
+            }
         } else if (a == "--isa") {
-            const std::string name = value();
+            const std::string name = cli.value();
             bool ok = false;
             for (cpu::Isa isa : {cpu::Isa::Scalar, cpu::Isa::Avx2, cpu::Isa::Avx512, cpu::Isa::Neon})
                 if (name == cpu::isa_name(isa)) { cpu::set_isa(isa); ok = true; }
-            if (!ok) fail("unknown --isa '%s' (scalar, avx2, avx512, neon)", name.c_str());
+            if (!ok) cli.fail("unknown --isa '" + name + "' (scalar, avx2, avx512, neon)");
         } else if (a == "--paths") {
-            paths = split(value());
+            paths = split(cli.value());
             for (const std::string& p : paths)
                 if (p != "int8" && p != "dequant" && p != "auto")
-                    fail("unknown --paths entry '%s' (int8, dequant, auto)", p.c_str());
+                    cli.fail("unknown --paths entry '" + p + "' (int8, dequant, auto)");
         } else if (a == "--kernels") {
-            kernels = split(value());
+            kernels = split(cli.value());
         } else if (a == "--cpu-time") {
             g_cpu_time = true;
         } else if (a == "--full") {
             full = true;
         } else if (a == "--tokens") {
-            tokens = std::atoll(value().c_str());
-            if (tokens < 1) fail("--tokens must be a positive integer");
+            tokens = cli.integer(1, 1 << 24);
         } else if (a == "--reps") {
-            reps = std::max(1, std::atoi(value().c_str()));
+            reps = int(cli.integer(1, 1000));
         } else {
-            fail("unknown option '%s'", a.c_str());
+            cli.fail("unknown option '" + a + "'");
         }
     }
     const cpu::Isa isa = cpu::active_isa();
@@ -132,7 +138,7 @@ int bench_ops(const std::vector<std::string>& args) {
         const auto wf = randn(size_t(N * K), 2);
         for (const std::string& tname : types) {
             DType t;
-            if (!dtype_from_name(tname, &t)) fail("unknown type '%s'", tname.c_str());
+            dtype_from_name(tname, &t);  // checked with the arguments
             const bool quant = dtype_traits(t).quantized;
             std::vector<unsigned char> w(dtype_row_bytes(t, K) * size_t(N));
             for (int64_t r = 0; r < N; ++r) quantize_row(t, &wf[size_t(r * K)], &w[size_t(r) * dtype_row_bytes(t, K)], K);

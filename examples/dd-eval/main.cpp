@@ -12,6 +12,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "cli_args.h"
 #include "eval_inputs.h"
 #include "pipeline/atomic_file.h"
 #include "pipeline/eval_protocol.h"
@@ -264,64 +265,50 @@ int run(const Options& o) {
     return 0;
 }
 
-bool parse_float(const std::string& s, float* out) {
-    char* end = nullptr;
-    const float v = std::strtof(s.c_str(), &end);
-    if (s.empty() || *end || !std::isfinite(v)) return false;
-    *out = v;
-    return true;
-}
-
 } // namespace
 
 int main(int argc, char** argv) {
     Options o;
     std::vector<std::string> positional;
-    auto bad = [](const std::string& msg) {
-        std::fprintf(stderr, "dd-eval: %s (see dd-eval --help)\n", msg.c_str());
-        return 2;
-    };
-    for (int i = 1; i < argc; ++i) {
-        const std::string a = argv[i];
-        const bool takes_value = a == "--align" || a == "--cap" || a == "--trunc" || a == "--sky" || a == "--images" ||
-                                 a == "--png-scale" || a == "--json" || a == "--csv";
-        std::string val;
-        if (takes_value) {
-            if (i + 1 >= argc) return bad(a + " needs a value");
-            val = argv[++i];
-        }
+    dd::cli::Args args("dd-eval", argc, argv, " (see dd-eval --help)");
+    while (args.next()) {
+        const std::string& a = args.arg();
         if (a == "--help" || a == "-h") {
             usage(stdout);
             return 0;
         } else if (a == "--align") {
-            if (!align_mode_from_name(val, &o.eval.align)) return bad("--align must be none, clip or view, got '" + val + "'");
+            const std::string v = args.value();
+            if (!align_mode_from_name(v, &o.eval.align)) args.fail("--align must be none, clip or view, got '" + v + "'");
         } else if (a == "--cap") {
-            if (!parse_float(val, &o.eval.cap) || o.eval.cap < 0) return bad("--cap must be a number >= 0 (metres), got '" + val + "'");
+            const std::string v = args.value();
+            if (!cli::parse_float(v, &o.eval.cap) || o.eval.cap < 0) args.fail("--cap must be a number >= 0 (metres), got '" + v + "'");
         } else if (a == "--trunc") {
-            if (!parse_float(val, &o.eval.truncation) || !(o.eval.truncation > 0))
-                return bad("--trunc must be a positive number (metres), got '" + val + "'");
+            const std::string v = args.value();
+            if (!cli::parse_float(v, &o.eval.truncation) || !(o.eval.truncation > 0))
+                args.fail("--trunc must be a positive number (metres), got '" + v + "'");
         } else if (a == "--png-scale") {
-            if (!parse_float(val, &o.in.png_scale) || !(o.in.png_scale > 0))
-                return bad("--png-scale must be a positive number (metres per unit), got '" + val + "'");
+            const std::string v = args.value();
+            if (!cli::parse_float(v, &o.in.png_scale) || !(o.in.png_scale > 0))
+                args.fail("--png-scale must be a positive number (metres per unit), got '" + v + "'");
         } else if (a == "--sky") {
-            o.in.sky_dir = val;
+            o.in.sky_dir = args.value();
         } else if (a == "--images") {
-            o.in.image_dir = val;
+            o.in.image_dir = args.value();
         } else if (a == "--json") {
-            o.json_out = val;
+            o.json_out = args.value();
         } else if (a == "--csv") {
-            o.csv_out = val;
+            o.csv_out = args.value();
         } else if (a == "--per-view") {
             o.per_view = true;
         } else if (a == "--quiet") {
             o.quiet = true;
-        } else if (a.size() > 1 && a[0] == '-') {
-            return bad("unknown option '" + a + "'");
+        } else if (args.is_option()) {
+            args.fail("unknown option '" + a + "'");
         } else {
             positional.push_back(a);
         }
     }
-    if (positional.size() != 2) return bad("expected PRED and GT, got " + std::to_string(positional.size()) + " paths");
+    if (positional.size() != 2) args.fail("expected PRED and GT, got " + std::to_string(positional.size()) + " paths");
     o.in.pred = positional[0], o.in.gt = positional[1];
     try {
         return run(o);

@@ -5,6 +5,7 @@
 #include <cstring>
 #include <string>
 
+#include "cli_args.h"
 #include "pipeline/nuscenes.h"
 #include "tensor/error.h"
 
@@ -25,33 +26,26 @@ void usage(FILE* f) {
 int main(int argc, char** argv) {
     std::string root, out;
     dd::NuscenesOptions opt;
-    for (int i = 1; i < argc; ++i) {
-        const std::string a = argv[i];
-        auto value = [&](const char* flag) -> std::string {
-            if (i + 1 >= argc) {
-                std::fprintf(stderr, "dd-nuscenes: %s needs a value\n", flag);
-                std::exit(2);
-            }
-            return argv[++i];
-        };
+    dd::cli::Args args("dd-nuscenes", argc, argv);
+    while (args.next()) {
+        const std::string& a = args.arg();
         if (a == "-h" || a == "--help") {
             usage(stdout);
             return 0;
         } else if (a == "--version") {
-            opt.version = value("--version");
+            opt.version = args.value();
         } else if (a == "--scene") {
-            opt.scene = value("--scene");
+            opt.scene = args.value();
         } else if (a == "--out") {
-            out = value("--out");
-        } else if (!a.empty() && a[0] == '-') {
+            out = args.value();
+        } else if (args.is_option()) {
             std::fprintf(stderr, "dd-nuscenes: unknown option %s\n", a.c_str());
             usage(stderr);
             return 2;
         } else if (root.empty()) {
             root = a;
         } else {
-            std::fprintf(stderr, "dd-nuscenes: more than one DATAROOT (%s, %s)\n", root.c_str(), a.c_str());
-            return 2;
+            args.fail("more than one DATAROOT (" + root + ", " + a + ")");
         }
     }
     if (root.empty() || out.empty()) {

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include <nlohmann/json.hpp>
+#include "cli_args.h"
 
 #include "convert.h"
 #include "model/cam_enc.h"
@@ -215,22 +216,18 @@ int run(const Options& o) {
 
 int main(int argc, char** argv) {
     Options o;
-    for (int i = 1; i < argc; ++i) {
-        const std::string a = argv[i];
-        auto value = [&]() -> std::string {
-            if (i + 1 >= argc) {
-                std::fprintf(stderr, "dd-parity: %s needs a value\n", a.c_str());
-                std::exit(2);
-            }
-            return argv[++i];
-        };
+    dd::cli::Args args("dd-parity", argc, argv);
+    while (args.next()) {
+        const std::string& a = args.arg();
         if (a == "--help" || a == "-h") { usage(); return 0; }
-        if (a == "--gguf") o.gguf = value();
-        else if (a == "--backend") o.backend = value();
-        else if (a == "--threads") o.threads = std::atoi(value().c_str());
-        else if (a == "--tol") o.tol = std::atof(value().c_str());
-        else if (a == "--verbose") o.verbose = true;
-        else if (!a.empty() && a[0] == '-') { std::fprintf(stderr, "dd-parity: unknown option '%s'\n", a.c_str()); return 2; }
+        if (a == "--gguf") o.gguf = args.value();
+        else if (a == "--backend") o.backend = args.value();
+        else if (a == "--threads") o.threads = int(args.integer(0, 4096));
+        else if (a == "--tol") {
+            o.tol = args.number();
+            if (!(o.tol > 0)) args.fail("--tol must be positive");
+        } else if (a == "--verbose") o.verbose = true;
+        else if (args.is_option()) args.fail("unknown option '" + a + "'");
         else o.fixture = a;
     }
     if (o.fixture.empty()) { usage(); return 2; }

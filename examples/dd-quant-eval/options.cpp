@@ -3,6 +3,7 @@
 #include <cstdio>
 #include <cstdlib>
 
+#include "cli_args.h"
 #include "type_rules.h"
 #include "variants.h"
 
@@ -39,58 +40,41 @@ void print_usage(FILE* out) {
         dd::output_type_list().c_str(), kDefaultTypes);
 }
 
-namespace {
-
-[[noreturn]] void usage_error(const std::string& msg) {
-    std::fprintf(stderr, "dd-quant-eval: %s\n(run dd-quant-eval --help for usage)\n", msg.c_str());
-    std::exit(2);
-}
-
-} // namespace
-
 Options parse_options(int argc, char** argv) {
     Options o;
     std::string types = kDefaultTypes;
     std::vector<std::string> pos;
-    for (int i = 1; i < argc; ++i) {
-        const std::string a = argv[i];
-        auto value = [&]() -> std::string {
-            if (i + 1 >= argc) usage_error(a + " needs a value");
-            return argv[++i];
-        };
+    dd::cli::Args args("dd-quant-eval", argc, argv, "\n(run dd-quant-eval --help for usage)");
+    while (args.next()) {
+        const std::string& a = args.arg();
         if (a == "-h" || a == "--help") {
             print_usage(stdout);
             std::exit(0);
-        } else if (a == "--types") types = value();
-        else if (a == "--recipe") o.recipes.push_back(value());
+        } else if (a == "--types") types = args.value();
+        else if (a == "--recipe") o.recipes.push_back(args.value());
         else if (a == "--sensitivity") o.sensitivity = true;
         else if (a == "--budget-gb") {
-            const std::string v = value();
-            char* end = nullptr;
-            o.budget_gb = std::strtod(v.c_str(), &end);
-            if (end == v.c_str() || *end || !(o.budget_gb > 0)) usage_error("--budget-gb: expected a size in GB > 0, got '" + v + "'");
-        } else if (a == "--recipe-out") o.recipe_out = value();
-        else if (a == "--csv") o.csv = value();
-        else if (a == "--plot") o.plot = value();
-        else if (a == "--threads") {
-            const std::string v = value();
-            char* end = nullptr;
-            o.threads = int(std::strtol(v.c_str(), &end, 10));
-            if (end == v.c_str() || *end || o.threads < 0) usage_error("--threads: expected a count >= 0, got '" + v + "'");
-        } else if (a == "--quiet" || a == "-q") o.quiet = true;
-        else if (!a.empty() && a[0] == '-') usage_error("unknown option '" + a + "'");
+            const std::string v = args.value();
+            if (!dd::cli::parse_double(v, &o.budget_gb) || !(o.budget_gb > 0))
+                args.fail("--budget-gb: expected a size in GB > 0, got '" + v + "'");
+        } else if (a == "--recipe-out") o.recipe_out = args.value();
+        else if (a == "--csv") o.csv = args.value();
+        else if (a == "--plot") o.plot = args.value();
+        else if (a == "--threads") o.threads = int(args.integer(0, 4096));
+        else if (a == "--quiet" || a == "-q") o.quiet = true;
+        else if (args.is_option()) args.fail("unknown option '" + a + "'");
         else pos.push_back(a);
     }
-    if (pos.size() != 2) usage_error("expected MODEL_F32.gguf CLIP.json");
+    if (pos.size() != 2) args.fail("expected MODEL_F32.gguf CLIP.json");
     o.model = pos[0];
     o.clip = pos[1];
     try {
         o.types = parse_type_list(types);
     } catch (const std::exception& e) {
-        usage_error(e.what());
+        args.fail(e.what());
     }
-    if (o.budget_gb > 0 && !o.sensitivity) usage_error("--budget-gb needs --sensitivity");
-    if (!o.recipe_out.empty() && o.budget_gb <= 0) usage_error("--recipe-out needs --sensitivity and --budget-gb");
+    if (o.budget_gb > 0 && !o.sensitivity) args.fail("--budget-gb needs --sensitivity");
+    if (!o.recipe_out.empty() && o.budget_gb <= 0) args.fail("--recipe-out needs --sensitivity and --budget-gb");
     return o;
 }
 

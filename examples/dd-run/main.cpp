@@ -6,6 +6,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cstdint>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -13,6 +14,7 @@
 #include <vector>
 
 #include "api/raw_clip_bridge.h"
+#include "cli_args.h"
 #include "dd.h"
 #include "outputs.h"
 #include "pipeline/clip_json.h"
@@ -226,51 +228,42 @@ int run_one(const std::string& clip_path, const std::string& out_dir, dd_model* 
 
 int main(int argc, char** argv) {
     Options o;
-    for (int i = 1; i < argc; ++i) {
-        const std::string a = argv[i];
-        auto value = [&]() -> std::string {
-            if (i + 1 >= argc) {
-                std::fprintf(stderr, "dd-run: option %s needs a value\n", a.c_str());
-                std::exit(kBadInput);
-            }
-            return argv[++i];
-        };
+    dd::cli::Args args("dd-run", argc, argv);
+    while (args.next()) {
+        const std::string& a = args.arg();
         if (a == "--help" || a == "-h") { usage(stdout); return kOk; }
-        else if (a == "--model") o.model = value();
-        else if (a == "--out") o.out = value();
-        else if (a == "--threads") o.threads = std::atoi(value().c_str());
-        else if (a == "--gpu") o.gpu = std::atoi(value().c_str());
+        else if (a == "--model") o.model = args.value();
+        else if (a == "--out") o.out = args.value();
+        else if (a == "--threads") o.threads = int(args.integer(0, 4096));
+        else if (a == "--gpu") o.gpu = int(args.integer(0, 255));
         else if (a == "--backend") {
-            const std::string b = value();
+            const std::string b = args.value();
             if (b == "auto") o.backend = DD_BACKEND_AUTO;
             else if (b == "cpu") o.backend = DD_BACKEND_CPU;
             else if (b == "cuda") o.backend = DD_BACKEND_CUDA;
-            else { std::fprintf(stderr, "dd-run: --backend must be auto, cpu or cuda\n"); return kBadInput; }
+            else args.fail("--backend must be auto, cpu or cuda");
         } else if (a == "--precision") {
-            const std::string pr = value();
+            const std::string pr = args.value();
             if (pr == "auto") o.precision = DD_PRECISION_AUTO;
             else if (pr == "f32") o.precision = DD_PRECISION_F32;
             else if (pr == "bf16") o.precision = DD_PRECISION_BF16;
             else if (pr == "f16") o.precision = DD_PRECISION_F16;
-            else { std::fprintf(stderr, "dd-run: --precision must be auto, f32, bf16 or f16\n"); return kBadInput; }
+            else args.fail("--precision must be auto, f32, bf16 or f16");
         } else if (a == "--no-lidar") o.no_lidar = true;
         else if (a == "--quiet") o.quiet = true;
         else if (a == "--json") o.json = true;
-        else if (a == "--seed") o.seed = uint32_t(std::strtoul(value().c_str(), nullptr, 10));
+        else if (a == "--seed") o.seed = uint32_t(args.integer(0, UINT32_MAX));
         else if (a == "--lidar-keep") {
-            o.lidar_keep = std::atof(value().c_str());
-            if (!(o.lidar_keep > 0 && o.lidar_keep <= 1)) {
-                std::fprintf(stderr, "dd-run: --lidar-keep must be in (0, 1]\n");
-                return kBadInput;
-            }
+            o.lidar_keep = args.number();
+            if (!(o.lidar_keep > 0 && o.lidar_keep <= 1)) args.fail("--lidar-keep must be in (0, 1]");
         } else if (a == "--mode") {
-            const std::string m = value();
+            const std::string m = args.value();
             if (m == "auto") o.mode = DD_MODE_AUTO;
             else if (m == "drivingdepth") o.mode = DD_MODE_DRIVINGDEPTH;
             else if (m == "da3-roe") o.mode = DD_MODE_DA3_ROE;
             else if (m == "da3") o.mode = DD_MODE_DA3;
-            else { std::fprintf(stderr, "dd-run: --mode must be auto, drivingdepth, da3-roe or da3\n"); return kBadInput; }
-        } else if (!a.empty() && a[0] == '-') {
+            else args.fail("--mode must be auto, drivingdepth, da3-roe or da3");
+        } else if (args.is_option()) {
             std::fprintf(stderr, "dd-run: unknown option '%s'\n", a.c_str());
             usage(stderr);
             return kBadInput;

@@ -18,6 +18,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "cli_args.h"
 #include "lidar.h"
 #include "pipeline/atomic_file.h"
 #include "pipeline/image_write.h"
@@ -179,45 +180,23 @@ int run(const Options& o) {
 
 int main(int argc, char** argv) {
     Options o;
-    for (int i = 1; i < argc; ++i) {
-        const std::string a = argv[i];
-        auto value = [&]() -> std::string {
-            if (i + 1 >= argc) {
-                std::fprintf(stderr, "dd-synth: option %s needs a value\n", a.c_str());
-                std::exit(2);
-            }
-            return argv[++i];
-        };
-        auto count = [&](int lo, int hi) {
-            const std::string v = value();
-            char* end = nullptr;
-            const long n = std::strtol(v.c_str(), &end, 10);
-            if (v.empty() || *end || n < lo || n > hi) {
-                std::fprintf(stderr, "dd-synth: %s must be an integer in [%d, %d], got '%s'\n", a.c_str(), lo, hi, v.c_str());
-                std::exit(2);
-            }
-            return int(n);
-        };
+    dd::cli::Args args("dd-synth", argc, argv);
+    while (args.next()) {
+        const std::string& a = args.arg();
         if (a == "--help" || a == "-h") { usage(stdout); return 0; }
-        else if (a == "--out") o.out = value();
-        else if (a == "--frames") o.frames = count(1, 1000);
-        else if (a == "--width") o.width = count(8, 8192);
-        else if (a == "--height") o.height = count(8, 8192);
-        else if (a == "--seed") o.seed = uint64_t(std::strtoull(value().c_str(), nullptr, 10));
+        else if (a == "--out") o.out = args.value();
+        else if (a == "--frames") o.frames = int(args.integer(1, 1000));
+        else if (a == "--width") o.width = int(args.integer(8, 8192));
+        else if (a == "--height") o.height = int(args.integer(8, 8192));
+        else if (a == "--seed") o.seed = args.unsigned64();
         else if (a == "--step") {
-            o.step = std::atof(value().c_str());
-            if (!(o.step >= 0 && o.step <= 20)) {
-                std::fprintf(stderr, "dd-synth: --step must be in [0, 20] metres\n");
-                return 2;
-            }
+            o.step = args.number();
+            if (!(o.step >= 0 && o.step <= 20)) args.fail("--step must be in [0, 20] metres");
         }
         else if (a == "--quiet") o.quiet = true;
         else if (a == "--gt-size") {
-            const std::string v = value();
-            if (!parse_size(v, &o.gt_width, &o.gt_height)) {
-                std::fprintf(stderr, "dd-synth: --gt-size expects WxH (8..8192 each), got '%s'\n", v.c_str());
-                return 2;
-            }
+            const std::string v = args.value();
+            if (!parse_size(v, &o.gt_width, &o.gt_height)) args.fail("--gt-size expects WxH (8..8192 each), got '" + v + "'");
         } else {
             std::fprintf(stderr, "dd-synth: unknown argument '%s'\n", a.c_str());
             usage(stderr);
