@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # Fuzzes the untrusted-file readers with libFuzzer + ASan + UBSan (Debian's clang): the GGUF reader
-# (fuzz_gguf) and the LiDAR / depth-map readers (fuzz_lidar), each for FUZZ_SECONDS (default 60).
+# (fuzz_gguf), the safetensors reader (fuzz_safetensors) and the LiDAR / depth-map readers
+# (fuzz_lidar), each for FUZZ_SECONDS (default 60).
 # Builds into build-fuzz/; the corpora grow in fuzz-corpus/<target>/ across runs and crashing
 # inputs land in build-fuzz/artifacts/.
-# Usage: scripts/fuzz.sh                         fuzz every target in FUZZ_TARGETS (default "gguf lidar")
+# Usage: scripts/fuzz.sh                         fuzz every target in FUZZ_TARGETS (default "gguf safetensors lidar")
 #        FUZZ_TARGETS=lidar scripts/fuzz.sh      fuzz one target
 #        FUZZ_TARGET=lidar scripts/fuzz.sh FILE...  rerun one target (default gguf) on saved inputs
 set -euo pipefail
@@ -20,9 +21,11 @@ fi
 # Only the sources each reader needs, so the fuzzers build in seconds and stay independent of
 # the rest of ddcore.
 gguf_srcs=(ddcore/tensor/error.cpp ddcore/tensor/dtype.cpp ddcore/tensor/gguf_reader.cpp)
+safetensors_srcs=(ddcore/tensor/error.cpp ddcore/tensor/dtype.cpp ddcore/tensor/mapped_file.cpp
+                  ddcore/tensor/quant.cpp ddcore/tensor/quant_k.cpp ddcore/tensor/safetensors.cpp)
 lidar_srcs=(ddcore/tensor/error.cpp ddcore/pipeline/file_util.cpp ddcore/pipeline/image_io.cpp
             ddcore/pipeline/lidar_io.cpp)
-flags=(-std=c++17 -g -O1 -Iddcore -Wall -Wextra)
+flags=(-std=c++17 -g -O1 -Iddcore -Itests -Wall -Wextra)
 mkdir -p "$out/artifacts"
 
 stale() {  # stale OUT DEP...: true if OUT is missing or older than any DEP
@@ -47,11 +50,14 @@ build_target() {
   case "$1" in
     gguf)
       build "$out/fuzz_gguf" yes "${gguf_srcs[@]}" tests/fuzz/fuzz_gguf.cpp
-      build "$out/make_seeds" no "${gguf_srcs[@]}" ddcore/tensor/gguf_writer.cpp tests/fuzz/make_seeds.cpp ;;
+      build "$out/make_gguf_seeds" no "${gguf_srcs[@]}" ddcore/tensor/gguf_writer.cpp tests/fuzz/make_gguf_seeds.cpp ;;
+    safetensors)
+      build "$out/fuzz_safetensors" yes "${safetensors_srcs[@]}" tests/fuzz/fuzz_safetensors.cpp
+      build "$out/make_safetensors_seeds" no tests/fuzz/make_safetensors_seeds.cpp ;;
     lidar)
       build "$out/fuzz_lidar" yes "${lidar_srcs[@]}" tests/fuzz/fuzz_lidar.cpp
       build "$out/make_lidar_seeds" no tests/fuzz/make_lidar_seeds.cpp ;;
-    *) echo "fuzz: unknown target $1 (gguf, lidar)" >&2; exit 1 ;;
+    *) echo "fuzz: unknown target $1 (gguf, safetensors, lidar)" >&2; exit 1 ;;
   esac
 }
 
@@ -61,17 +67,13 @@ if [ $# -gt 0 ]; then
   exec "$out/fuzz_$target" "$@"
 fi
 
-for target in ${FUZZ_TARGETS:-gguf lidar}; do
+for target in ${FUZZ_TARGETS:-gguf safetensors lidar}; do
   build_target "$target"
   seeds="$out/seeds/$target" corpus="fuzz-corpus/$target"
   mkdir -p "$seeds" "$corpus"
+  "$out/make_${target}_seeds" "$seeds"
   dict=()
-  if [ "$target" = gguf ]; then
-    "$out/make_seeds" "$seeds"
-    dict=(-dict=tests/fuzz/gguf.dict)
-  else
-    "$out/make_lidar_seeds" "$seeds"
-  fi
+  [ -f "tests/fuzz/$target.dict" ] && dict=(-dict="tests/fuzz/$target.dict")
   echo "fuzz: $target for ${seconds}s (corpus $corpus, seeds $seeds)" >&2
   "$out/fuzz_$target" -max_total_time="$seconds" -max_len=16384 -timeout=10 -rss_limit_mb=2048 \
     "${dict[@]}" -artifact_prefix="$out/artifacts/$target-" -print_final_stats=1 "$corpus" "$seeds"

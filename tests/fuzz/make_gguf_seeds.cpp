@@ -11,7 +11,7 @@ using namespace dd;
 
 int main(int argc, char** argv) {
     if (argc != 2) {
-        std::fprintf(stderr, "usage: make_seeds OUT_DIR\n");
+        std::fprintf(stderr, "usage: make_gguf_seeds OUT_DIR\n");
         return 2;
     }
     const std::string dir = argv[1];
@@ -46,7 +46,7 @@ int main(int argc, char** argv) {
         a.add_tensor("b", DType::F16, 1, ne4, bytes.data());
         a.write(dir + "/align64.gguf");
     } catch (const Error& e) {
-        std::fprintf(stderr, "make_seeds: %s\n", e.what());
+        std::fprintf(stderr, "make_gguf_seeds: %s\n", e.what());
         return 1;
     }
     return 0;
