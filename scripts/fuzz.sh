@@ -1,10 +1,10 @@
 #!/usr/bin/env bash
 # Fuzzes the untrusted-file readers with libFuzzer + ASan + UBSan (Debian's clang): the GGUF reader
-# (fuzz_gguf), the safetensors reader (fuzz_safetensors) and the LiDAR / depth-map readers
-# (fuzz_lidar), each for FUZZ_SECONDS (default 60).
+# (fuzz_gguf), the safetensors reader (fuzz_safetensors), the LiDAR / depth-map readers
+# (fuzz_lidar) and clip.json (fuzz_clip), each for FUZZ_SECONDS (default 60).
 # Builds into build-fuzz/; the corpora grow in fuzz-corpus/<target>/ across runs and crashing
 # inputs land in build-fuzz/artifacts/.
-# Usage: scripts/fuzz.sh                         fuzz every target in FUZZ_TARGETS (default "gguf safetensors lidar")
+# Usage: scripts/fuzz.sh                         fuzz every target in FUZZ_TARGETS (default "gguf safetensors lidar clip")
 #        FUZZ_TARGETS=lidar scripts/fuzz.sh      fuzz one target
 #        FUZZ_TARGET=lidar scripts/fuzz.sh FILE...  rerun one target (default gguf) on saved inputs
 set -euo pipefail
@@ -25,6 +25,8 @@ safetensors_srcs=(ddcore/tensor/error.cpp ddcore/tensor/dtype.cpp ddcore/tensor/
                   ddcore/tensor/quant.cpp ddcore/tensor/quant_k.cpp ddcore/tensor/safetensors.cpp)
 lidar_srcs=(ddcore/tensor/error.cpp ddcore/pipeline/file_util.cpp ddcore/pipeline/image_io.cpp
             ddcore/pipeline/lidar_io.cpp)
+clip_srcs=("${lidar_srcs[@]}" ddcore/pipeline/clip_json.cpp ddcore/pipeline/geometry.cpp
+           ddcore/pipeline/image_write.cpp ddcore/pipeline/atomic_file.cpp)
 flags=(-std=c++17 -g -O1 -Iddcore -Itests -Wall -Wextra)
 mkdir -p "$out/artifacts"
 
@@ -57,7 +59,10 @@ build_target() {
     lidar)
       build "$out/fuzz_lidar" yes "${lidar_srcs[@]}" tests/fuzz/fuzz_lidar.cpp
       build "$out/make_lidar_seeds" no tests/fuzz/make_lidar_seeds.cpp ;;
-    *) echo "fuzz: unknown target $1 (gguf, safetensors, lidar)" >&2; exit 1 ;;
+    clip)
+      build "$out/fuzz_clip" yes "${clip_srcs[@]}" tests/fuzz/fuzz_clip.cpp
+      build "$out/make_clip_seeds" no tests/fuzz/make_clip_seeds.cpp ;;
+    *) echo "fuzz: unknown target $1 (gguf, safetensors, lidar, clip)" >&2; exit 1 ;;
   esac
 }
 
@@ -67,7 +72,7 @@ if [ $# -gt 0 ]; then
   exec "$out/fuzz_$target" "$@"
 fi
 
-for target in ${FUZZ_TARGETS:-gguf safetensors lidar}; do
+for target in ${FUZZ_TARGETS:-gguf safetensors lidar clip}; do
   build_target "$target"
   seeds="$out/seeds/$target" corpus="fuzz-corpus/$target"
   mkdir -p "$seeds" "$corpus"
