@@ -69,3 +69,12 @@ endif()
 # libddcore.so exports the dd_* C API and nothing else.
 add_test(NAME test_exported_symbols
          COMMAND ${CMAKE_COMMAND} -DLIB=$<TARGET_FILE:ddcore_shared> -P ${CMAKE_CURRENT_SOURCE_DIR}/check_exports.cmake)
+
+# The fuzz harnesses (tests/fuzz), built without libFuzzer under ASan + UBSan by the same
+# compiler, replay their seeds and any saved corpus: a harness that stops building, or an input
+# that once passed and now fails, fails here (`make fuzz` itself needs clang and runs for minutes).
+if(NOT CMAKE_CROSSCOMPILING)
+  add_test(NAME fuzz_replay COMMAND ${CMAKE_SOURCE_DIR}/scripts/fuzz.sh --check WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})
+  set_tests_properties(fuzz_replay PROPERTIES ENVIRONMENT
+    "FUZZ_CXX=${CMAKE_CXX_COMPILER};FUZZ_OUT=${CMAKE_BINARY_DIR}/fuzz-check")
+endif()
