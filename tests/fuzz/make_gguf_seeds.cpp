@@ -4,17 +4,14 @@
 #include <string>
 #include <vector>
 
+#include "fuzz/seed_writer.h"
 #include "tensor/error.h"
 #include "tensor/gguf.h"
 
 using namespace dd;
 
 int main(int argc, char** argv) {
-    if (argc != 2) {
-        std::fprintf(stderr, "usage: make_gguf_seeds OUT_DIR\n");
-        return 2;
-    }
-    const std::string dir = argv[1];
+    const std::string dir = seed_dir(argc, argv);
     try {
         GgufWriter{}.write(dir + "/empty.gguf");
 

@@ -1,23 +1,15 @@
 // Writes a small seed corpus for fuzz_lidar: one valid file per reader (first byte = the reader,
 // as fuzz_lidar.cpp dispatches), so the fuzzer starts inside each format.
 #include <cstdint>
-#include <cstdio>
 #include <cstring>
 #include <string>
 #include <vector>
 
+#include "fuzz/seed_writer.h"
+
 namespace {
 
-void put(const std::string& path, uint8_t which, const std::string& body) {
-    FILE* f = std::fopen(path.c_str(), "wb");
-    if (!f) {
-        std::perror(path.c_str());
-        return;
-    }
-    std::fputc(which, f);
-    std::fwrite(body.data(), 1, body.size(), f);
-    std::fclose(f);
-}
+void put(const std::string& path, uint8_t which, const std::string& body) { write_seed(path, char(which) + body); }
 
 std::string floats(const std::vector<float>& v) {
     std::string s(v.size() * 4, '\0');
@@ -36,11 +28,7 @@ std::string npy(const std::string& descr, const std::string& shape, const std::s
 } // namespace
 
 int main(int argc, char** argv) {
-    if (argc != 2) {
-        std::fprintf(stderr, "usage: make_lidar_seeds OUT_DIR\n");
-        return 2;
-    }
-    const std::string d = std::string(argv[1]) + "/";
+    const std::string d = seed_dir(argc, argv) + "/";
     put(d + "nuscenes.bin", 0, floats({1, 2, 3, 4, 5, 6, 7, 8, 9, 10}));
     put(d + "kitti.bin", 1, floats({1, 2, 3, 4, 5, 6, 7, 8}));
     put(d + "ascii.ply", 2,

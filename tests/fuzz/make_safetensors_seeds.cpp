@@ -1,32 +1,20 @@
 // Writes a small seed corpus for fuzz_safetensors: well-formed files with the dtypes and shapes
 // the upstream checkpoints use (f32, bf16, f16, i64; 0-d, 1-d, 4-d), so the fuzzer starts inside
 // the format.
-#include <cstdio>
 #include <string>
 #include <vector>
 
+#include "fuzz/seed_writer.h"
 #include "safetensors_test_util.h"
 
 namespace {
 
-void put(const std::string& path, const std::vector<uint8_t>& bytes) {
-    FILE* f = std::fopen(path.c_str(), "wb");
-    if (!f) {
-        std::perror(path.c_str());
-        return;
-    }
-    std::fwrite(bytes.data(), 1, bytes.size(), f);
-    std::fclose(f);
-}
+void put(const std::string& path, const std::vector<uint8_t>& bytes) { write_seed(path, bytes.data(), bytes.size()); }
 
 } // namespace
 
 int main(int argc, char** argv) {
-    if (argc != 2) {
-        std::fprintf(stderr, "usage: make_safetensors_seeds DIR\n");
-        return 2;
-    }
-    const std::string dir = argv[1];
+    const std::string dir = seed_dir(argc, argv);
     using ddtest::StEntry;
     const std::vector<uint8_t> two_halves = {0x00, 0x3c, 0x00, 0xc0};  // f16 1, -2; bf16 tiny values
     put(dir + "/empty.safetensors", ddtest::build_safetensors({}));
