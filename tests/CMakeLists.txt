@@ -75,6 +75,7 @@ add_test(NAME test_exported_symbols
 # that once passed and now fails, fails here (`make fuzz` itself needs clang and runs for minutes).
 if(NOT CMAKE_CROSSCOMPILING)
   add_test(NAME fuzz_replay COMMAND ${CMAKE_SOURCE_DIR}/scripts/fuzz.sh --check WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})
-  set_tests_properties(fuzz_replay PROPERTIES ENVIRONMENT
+  # COST: the longest test (it compiles the harnesses), so CTest starts it first.
+  set_tests_properties(fuzz_replay PROPERTIES COST 1000 ENVIRONMENT
     "FUZZ_CXX=${CMAKE_CXX_COMPILER};FUZZ_OUT=${CMAKE_BINARY_DIR}/fuzz-check")
 endif()
