@@ -1,4 +1,4 @@
-#include "pipeline/fp_strict.h"
+#include "tensor/fp_strict.h"
 
 #include "pipeline/metrics_summary.h"
 

@@ -1,6 +1,7 @@
 // Scalar reference conversions. The block quantizers reproduce ggml's quantize_row_*_ref
 // bit for bit (same max search, same scale, same truncating casts), so files we quantize
 // hash the same as files written by ggml's tools.
+#include "fp_strict.h"  // first: ggml's reference rounds a*b+c twice
 #include "quant.h"
 
 #include <cfloat>
@@ -9,14 +10,6 @@
 
 #include "error.h"
 #include "quant_k.h"
-
-// Keep a*b+c as two roundings even under -march=native: ggml's reference is written that
-// way, and a fused multiply-add can move a value across a truncation boundary.
-#if defined(__clang__)
-#pragma clang fp contract(off)
-#elif defined(__GNUC__)
-#pragma GCC optimize("fp-contract=off")
-#endif
 
 namespace dd {
 

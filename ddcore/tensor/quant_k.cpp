@@ -3,18 +3,11 @@
 // scales, the same float expressions in the same order, the same rounding trick and the same
 // narrowing casts. Any reordering of a sum here changes which candidate wins somewhere, so
 // the code keeps ggml's evaluation order even where another order would read better.
+#include "fp_strict.h"  // first: ggml's reference rounds a*b+c twice
 #include "quant_k.h"
 
 #include <cmath>
 #include <cstring>
-
-// ggml's reference is compiled without fused multiply-adds (ggml-base has no -mfma); a fused
-// a*b+c rounds once and can flip a comparison between candidate errors.
-#if defined(__clang__)
-#pragma clang fp contract(off)
-#elif defined(__GNUC__)
-#pragma GCC optimize("fp-contract=off")
-#endif
 
 namespace dd {
 
