@@ -66,7 +66,7 @@ public:
     uint32_t version() const { return version_; }
     uint32_t alignment() const { return alignment_; }
     size_t data_offset() const { return data_offset_; }
-    size_t file_size() const { return size_; }
+    size_t file_size() const { return file_.size(); }
 
     // ---- metadata ----
     const std::vector<GgufKv>& kvs() const { return kvs_; }
@@ -134,13 +134,12 @@ public:
 
 private:
     GgufFile() = default;
+    static std::unique_ptr<GgufFile> parse_bytes(MappedFile bytes, const std::string& name);
     void parse();
     const GgufKv& kv_or_throw(const std::string& key) const;
 
     std::string path_;
-    const uint8_t* base_ = nullptr;
-    size_t size_ = 0;
-    MappedFile file_;  // the mapping of open(); empty for open_memory
+    MappedFile file_;  // the mapping of open(), or the buffer of open_memory
     uint32_t version_ = 0;
     uint32_t alignment_ = kGgufDefaultAlignment;
     size_t data_offset_ = 0;

@@ -156,21 +156,16 @@ constexpr size_t kMinTensorInfoBytes = 8 + 1 + 4 + 8 + 4 + 8;  // 1-byte name, 1
 
 // ---- opening ----------------------------------------------------------------------------
 
-std::unique_ptr<GgufFile> GgufFile::open(const std::string& path) {
-    std::unique_ptr<GgufFile> f(new GgufFile());
-    f->path_ = path;
-    f->file_ = MappedFile(path);
-    f->base_ = f->file_.data();
-    f->size_ = f->file_.size();
-    f->parse();
-    return f;
-}
+std::unique_ptr<GgufFile> GgufFile::open(const std::string& path) { return parse_bytes(MappedFile(path), path); }
 
 std::unique_ptr<GgufFile> GgufFile::open_memory(const void* data, size_t size, const std::string& name) {
+    return parse_bytes(MappedFile::borrow(data, size), name);
+}
+
+std::unique_ptr<GgufFile> GgufFile::parse_bytes(MappedFile bytes, const std::string& name) {
     std::unique_ptr<GgufFile> f(new GgufFile());
     f->path_ = name;
-    f->base_ = static_cast<const uint8_t*>(data);
-    f->size_ = data ? size : 0;
+    f->file_ = std::move(bytes);
     f->parse();
     return f;
 }
@@ -180,8 +175,10 @@ GgufFile::~GgufFile() = default;
 // ---- parsing ----------------------------------------------------------------------------
 
 void GgufFile::parse() {
+    const uint8_t* base = file_.data();
+    const size_t size = file_.size();
     const char* path = path_.c_str();
-    Cursor c(base_, size_, 0, path_);
+    Cursor c(base, size, 0, path_);
     c.where = "header";
     const uint8_t* magic = c.take(4, "magic");
     if (std::memcmp(magic, "GGUF", 4) != 0)
@@ -194,10 +191,10 @@ void GgufFile::parse() {
     }
     uint64_t n_tensors = c.read<uint64_t>("tensor count");
     uint64_t n_kv = c.read<uint64_t>("metadata count");
-    if (n_tensors > size_ / kMinTensorInfoBytes)
-        fail("%s: header claims %" PRIu64 " tensors, impossible in a file of %zu bytes", path, n_tensors, size_);
-    if (n_kv > size_ / kMinKvBytes)
-        fail("%s: header claims %" PRIu64 " metadata entries, impossible in a file of %zu bytes", path, n_kv, size_);
+    if (n_tensors > size / kMinTensorInfoBytes)
+        fail("%s: header claims %" PRIu64 " tensors, impossible in a file of %zu bytes", path, n_tensors, size);
+    if (n_kv > size / kMinKvBytes)
+        fail("%s: header claims %" PRIu64 " metadata entries, impossible in a file of %zu bytes", path, n_kv, size);
 
     // Metadata: record each value's span; typed getters decode it later.
     kvs_.reserve(size_t(n_kv));
@@ -211,15 +208,15 @@ void GgufFile::parse() {
         kv.type = kv.elem_type = GgufType(id);
         kv.count = 1;
         if (kv.type == GgufType::ARR) {
-            read_array_header(c, 0, size_, &kv.elem_type, &kv.count);
+            read_array_header(c, 0, size, &kv.elem_type, &kv.count);
             size_t start = c.pos();
-            skip_array_body(c, kv.elem_type, kv.count, 0, size_);
-            kv.data = base_ + start;
+            skip_array_body(c, kv.elem_type, kv.count, 0, size);
+            kv.data = base + start;
             kv.size = c.pos() - start;
         } else {
             size_t start = c.pos();
-            skip_value(c, kv.type, 0, size_);
-            kv.data = base_ + start;
+            skip_value(c, kv.type, 0, size);
+            kv.data = base + start;
             kv.size = c.pos() - start;
         }
         kvs_.push_back(std::move(kv));
@@ -283,11 +280,11 @@ void GgufFile::parse() {
     // Tensor data: inside the file, and no two tensors share a byte.
     data_offset_ = gguf_align(c.pos(), alignment_);
     for (GgufTensor& t : tensors_) {
-        if (data_offset_ > size_ || t.offset > size_ - data_offset_ || t.nbytes > size_ - data_offset_ - t.offset)
+        if (data_offset_ > size || t.offset > size - data_offset_ || t.nbytes > size - data_offset_ - t.offset)
             fail("%s: truncated or corrupt: tensor '%s' (%zu bytes at data offset %" PRIu64
                  ") lies outside the file (data section starts at %zu, file has %zu bytes)",
-                 path, printable(t.name).c_str(), t.nbytes, t.offset, data_offset_, size_);
-        t.data = base_ + data_offset_ + t.offset;
+                 path, printable(t.name).c_str(), t.nbytes, t.offset, data_offset_, size);
+        t.data = base + data_offset_ + t.offset;
     }
     std::vector<const GgufTensor*> by_offset;
     for (const GgufTensor& t : tensors_) by_offset.push_back(&t);

@@ -34,24 +34,35 @@ MappedFile::MappedFile(const std::string& path) {
             ::close(fd);
             fail("%s: cannot map %zu bytes: %s", path.c_str(), size, std::strerror(e));
         }
-        map_ = m;
+        data_ = static_cast<const uint8_t*>(m);
+        mapped_ = true;
     }
     size_ = size;
     ::close(fd);  // the mapping keeps the file alive
 }
 
-MappedFile::~MappedFile() {
-    if (map_) munmap(map_, size_);
+MappedFile MappedFile::borrow(const void* data, size_t size) {
+    MappedFile f;
+    f.data_ = static_cast<const uint8_t*>(data);
+    f.size_ = data ? size : 0;
+    return f;
 }
 
+void MappedFile::release() {
+    if (mapped_) munmap(const_cast<uint8_t*>(data_), size_);
+}
+
+MappedFile::~MappedFile() { release(); }
+
 MappedFile::MappedFile(MappedFile&& o) noexcept
-    : map_(std::exchange(o.map_, nullptr)), size_(std::exchange(o.size_, 0)) {}
+    : data_(std::exchange(o.data_, nullptr)), size_(std::exchange(o.size_, 0)), mapped_(std::exchange(o.mapped_, false)) {}
 
 MappedFile& MappedFile::operator=(MappedFile&& o) noexcept {
     if (this != &o) {
-        if (map_) munmap(map_, size_);
-        map_ = std::exchange(o.map_, nullptr);
+        release();
+        data_ = std::exchange(o.data_, nullptr);
         size_ = std::exchange(o.size_, 0);
+        mapped_ = std::exchange(o.mapped_, false);
     }
     return *this;
 }

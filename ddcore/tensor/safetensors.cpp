@@ -80,21 +80,16 @@ std::string SafetensorsTensor::shape_str() const { return shape_to_string(shape)
 
 // ---- opening ----------------------------------------------------------------------------
 
-std::unique_ptr<SafetensorsFile> SafetensorsFile::open(const std::string& path) {
-    std::unique_ptr<SafetensorsFile> f(new SafetensorsFile());
-    f->path_ = path;
-    f->file_ = MappedFile(path);
-    f->base_ = f->file_.data();
-    f->size_ = f->file_.size();
-    f->parse();
-    return f;
-}
+std::unique_ptr<SafetensorsFile> SafetensorsFile::open(const std::string& path) { return parse_bytes(MappedFile(path), path); }
 
 std::unique_ptr<SafetensorsFile> SafetensorsFile::open_memory(const void* data, size_t size, const std::string& name) {
+    return parse_bytes(MappedFile::borrow(data, size), name);
+}
+
+std::unique_ptr<SafetensorsFile> SafetensorsFile::parse_bytes(MappedFile bytes, const std::string& name) {
     std::unique_ptr<SafetensorsFile> f(new SafetensorsFile());
     f->path_ = name;
-    f->base_ = static_cast<const uint8_t*>(data);
-    f->size_ = size;
+    f->file_ = std::move(bytes);
     f->parse();
     return f;
 }
@@ -104,19 +99,21 @@ SafetensorsFile::~SafetensorsFile() = default;
 // ---- header validation ------------------------------------------------------------------
 
 void SafetensorsFile::parse() {
+    const uint8_t* base = file_.data();
+    const size_t size = file_.size();
     const char* path = path_.c_str();
-    if (size_ < 8)
-        fail("%s: not a safetensors file: %zu bytes, too short for the 8-byte header length", path, size_);
+    if (size < 8)
+        fail("%s: not a safetensors file: %zu bytes, too short for the 8-byte header length", path, size);
     uint64_t hlen;
-    std::memcpy(&hlen, base_, 8);  // little-endian on every platform we build for
+    std::memcpy(&hlen, base, 8);  // little-endian on every platform we build for
     if (hlen > kMaxHeaderBytes)
         fail("%s: not a safetensors file: header length %" PRIu64 " is over the 100 MB limit", path, hlen);
-    if (hlen > size_ - 8)
+    if (hlen > size - 8)
         fail("%s: truncated: the header needs %" PRIu64 " bytes but only %zu follow the length field", path, hlen,
-             size_ - 8);
-    const char* hbeg = reinterpret_cast<const char*>(base_ + 8);
-    const uint8_t* data = base_ + 8 + hlen;
-    const uint64_t data_size = size_ - 8 - hlen;
+             size - 8);
+    const char* hbeg = reinterpret_cast<const char*>(base + 8);
+    const uint8_t* data = base + 8 + hlen;
+    const uint64_t data_size = size - 8 - hlen;
 
     // The callback sees every key of the top-level object, so duplicates (which a JSON object
     // would silently collapse) are caught.

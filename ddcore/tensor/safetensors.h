@@ -44,7 +44,7 @@ public:
     SafetensorsFile& operator=(const SafetensorsFile&) = delete;
 
     const std::string& path() const { return path_; }
-    size_t file_size() const { return size_; }
+    size_t file_size() const { return file_.size(); }
     const std::vector<SafetensorsTensor>& tensors() const { return tensors_; }  // in data order
     std::vector<std::string> names() const;                                      // in data order
     const std::map<std::string, std::string>& metadata() const { return metadata_; }
@@ -60,12 +60,11 @@ public:
 
 private:
     SafetensorsFile() = default;
+    static std::unique_ptr<SafetensorsFile> parse_bytes(MappedFile bytes, const std::string& name);
     void parse();
 
     std::string path_;
-    const uint8_t* base_ = nullptr;
-    size_t size_ = 0;
-    MappedFile file_;  // the mapping of open(); empty for open_memory
+    MappedFile file_;  // the mapping of open(), or the buffer of open_memory
     std::vector<SafetensorsTensor> tensors_;
     std::map<std::string, size_t> index_;
     std::map<std::string, std::string> metadata_;
