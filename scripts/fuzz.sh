@@ -1,10 +1,11 @@
 #!/usr/bin/env bash
 # Fuzzes the untrusted-file readers with libFuzzer + ASan + UBSan (Debian's clang): the GGUF reader
 # (fuzz_gguf), the safetensors reader (fuzz_safetensors), the LiDAR / depth-map readers
-# (fuzz_lidar) and clip.json (fuzz_clip), each for FUZZ_SECONDS (default 60).
+# (fuzz_lidar), the image readers (fuzz_image) and clip.json (fuzz_clip), each for FUZZ_SECONDS
+# (default 60).
 # Builds into $FUZZ_OUT (default build-fuzz/); the corpora grow in fuzz-corpus/<target>/ across
 # runs and crashing inputs land in build-fuzz/artifacts/.
-# Usage: scripts/fuzz.sh                         fuzz every target in FUZZ_TARGETS (default "gguf safetensors lidar clip")
+# Usage: scripts/fuzz.sh                         fuzz every target in FUZZ_TARGETS (default "gguf safetensors lidar image clip")
 #        FUZZ_TARGETS=lidar scripts/fuzz.sh      fuzz one target
 #        FUZZ_TARGET=lidar scripts/fuzz.sh FILE...  rerun one target (default gguf) on saved inputs
 #        scripts/fuzz.sh --check                 no libFuzzer: build every target with
@@ -31,13 +32,20 @@ safetensors_srcs=(ddcore/tensor/error.cpp ddcore/tensor/dtype.cpp ddcore/tensor/
                   ddcore/tensor/quant.cpp ddcore/tensor/quant_k.cpp ddcore/tensor/safetensors.cpp)
 lidar_srcs=(ddcore/tensor/error.cpp ddcore/pipeline/file_util.cpp ddcore/pipeline/image_io.cpp
             ddcore/pipeline/lidar_io.cpp)
+image_srcs=(ddcore/tensor/error.cpp ddcore/pipeline/file_util.cpp ddcore/pipeline/image_io.cpp)
 clip_srcs=("${lidar_srcs[@]}" ddcore/pipeline/clip_json.cpp ddcore/pipeline/geometry.cpp
            ddcore/pipeline/image_write.cpp ddcore/pipeline/atomic_file.cpp)
 # What each seed writer needs beyond its own file.
 gguf_seed_srcs=("${gguf_srcs[@]}" ddcore/tensor/gguf_writer.cpp)
+image_seed_srcs=(ddcore/tensor/error.cpp ddcore/pipeline/image_write.cpp ddcore/pipeline/atomic_file.cpp)
 safetensors_seed_srcs=() lidar_seed_srcs=() clip_seed_srcs=()
 flags=(-std=c++17 -g -O1 -Iddcore -Itests -Wall -Wextra -Wno-unknown-pragmas)  # serial: no OpenMP
 sanitize=(-fsanitize=address,undefined -fno-sanitize-recover=undefined)
+# stb_image (compiled into image_io.cpp) calls memcpy(NULL, p, 0) for a PNG with an empty IDAT
+# chunk: undefined by the letter of the C standard, harmless in every libc. The targets that
+# decode images leave that one check out so the fuzzer can get past it.
+lidar_flags=(-fno-sanitize=nonnull-attribute) image_flags=("${lidar_flags[@]}") clip_flags=("${lidar_flags[@]}")
+gguf_flags=() safetensors_flags=()
 mkdir -p "$out/artifacts"
 
 stale() {  # stale OUT DEP...: true if OUT is missing or older than any DEP
@@ -46,12 +54,12 @@ stale() {  # stale OUT DEP...: true if OUT is missing or older than any DEP
   for d in "$@"; do [ "$d" -nt "$o" ] && return 0; done
   return 1
 }
-build() {  # build OUT KIND SRC...; KIND: fuzz (libFuzzer), check (replay driver), plain (seed writers)
-  local o=$1 kind=$2; shift 2
+build() {  # build OUT KIND TARGET SRC...; KIND: fuzz (libFuzzer), check (replay driver), plain (seed writers)
+  local o=$1 kind=$2 target_flags="${3}_flags[@]"; shift 3
   local extra=()
   case $kind in
-    fuzz) extra=(-fsanitize=fuzzer "${sanitize[@]}") ;;
-    check) extra=("${sanitize[@]}" tests/fuzz/replay_main.cpp) ;;
+    fuzz) extra=(-fsanitize=fuzzer "${sanitize[@]}" ${!target_flags+"${!target_flags}"}) ;;
+    check) extra=("${sanitize[@]}" ${!target_flags+"${!target_flags}"} tests/fuzz/replay_main.cpp) ;;
   esac
   if stale "$o" "$@" ddcore/tensor/*.h ddcore/pipeline/*.h tests/fuzz/replay_main.cpp "$0"; then
     echo "fuzz: building $o" >&2
@@ -62,12 +70,12 @@ build() {  # build OUT KIND SRC...; KIND: fuzz (libFuzzer), check (replay driver
 build_target() {  # the harness ($out/fuzz_T or $out/check_T) and the seed writer of target T
   local t=$1
   case "$t" in
-    gguf|safetensors|lidar|clip) ;;
-    *) echo "fuzz: unknown target $t (gguf, safetensors, lidar, clip)" >&2; exit 1 ;;
+    gguf|safetensors|lidar|image|clip) ;;
+    *) echo "fuzz: unknown target $t (gguf, safetensors, lidar, image, clip)" >&2; exit 1 ;;
   esac
   local srcs="${t}_srcs[@]" seed_srcs="${t}_seed_srcs[@]"
-  build "$out/${mode}_$t" $mode "${!srcs}" "tests/fuzz/fuzz_$t.cpp"
-  build "$out/make_${t}_seeds" plain ${!seed_srcs+"${!seed_srcs}"} "tests/fuzz/make_${t}_seeds.cpp"
+  build "$out/${mode}_$t" $mode "$t" "${!srcs}" "tests/fuzz/fuzz_$t.cpp"
+  build "$out/make_${t}_seeds" plain "$t" ${!seed_srcs+"${!seed_srcs}"} "tests/fuzz/make_${t}_seeds.cpp"
 }
 
 if [ $# -gt 0 ]; then
@@ -76,7 +84,7 @@ if [ $# -gt 0 ]; then
   exec "$out/${mode}_$target" "$@"
 fi
 
-for target in ${FUZZ_TARGETS:-gguf safetensors lidar clip}; do
+for target in ${FUZZ_TARGETS:-gguf safetensors lidar image clip}; do
   build_target "$target"
   seeds="$out/seeds/$target" corpus="fuzz-corpus/$target"
   mkdir -p "$seeds" "$corpus"

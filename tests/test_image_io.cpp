@@ -218,3 +218,35 @@ TEST_CASE("load_png_gray16: 16-bit grey only") {
     ddtest::write_text(dir / "x.png", "JFIF....");
     CHECK_THROWS_WITH(load_png_gray16(dir / "x.png"), (dir / "x.png" + ": not a PNG file").c_str());
 }
+
+TEST_CASE("image readers refuse sizes the file cannot back: huge dimensions, chunk lengths past the end") {
+    // A 41-byte PNG: signature, IHDR (10000 x 10000), IEND. stb would allocate the 300 MB image
+    // (or 200 MB for 16-bit grey) before finding no pixel data.
+    auto header_only = [](int bit_depth, int colour_type) {
+        using namespace ddtest::png16_detail;
+        std::vector<uint8_t> png = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
+        std::vector<uint8_t> ihdr;
+        be32(ihdr, 10000);
+        be32(ihdr, 10000);
+        ihdr.insert(ihdr.end(), {uint8_t(bit_depth), uint8_t(colour_type), 0, 0, 0});
+        chunk(png, "IHDR", ihdr);
+        chunk(png, "IEND", {});
+        return png;
+    };
+    const std::vector<uint8_t> rgb = header_only(8, 2), grey16 = header_only(16, 0);
+    CHECK_THROWS_WITH(decode_image_rgb8(rgb.data(), rgb.size(), "big.png"),
+                      "big.png: the image is 10000 x 10000 pixels, more than the 67108864 this reader accepts");
+    CHECK_THROWS_WITH(decode_png_gray16(grey16.data(), grey16.size(), "big16.png"),
+                      "big16.png: the image is 10000 x 10000 pixels, more than the 67108864 this reader accepts");
+    // An IDAT chunk whose length field claims 2 GB that the file does not have: refused from the
+    // chunk list (stb would grow its buffer to the claimed size first).
+    std::vector<uint8_t> lying = header_only(8, 2);
+    lying.resize(lying.size() - 12);  // drop IEND
+    lying.insert(lying.end(), {0x80, 0x00, 0x00, 0x00, 'I', 'D', 'A', 'T', 0x78, 0x01});
+    CHECK_THROWS_WITH(decode_image_rgb8(lying.data(), lying.size(), "lie.png"),
+                      "lie.png: not a readable JPEG or PNG image (truncated PNG: the chunk at offset 33 claims 2147483648 "
+                      "bytes and a CRC, 2 remain)");
+    CHECK_THROWS_WITH(decode_png_gray16(lying.data(), lying.size(), "lie.png"),
+                      "lie.png: not a readable PNG image (truncated PNG: the chunk at offset 33 claims 2147483648 bytes and a "
+                      "CRC, 2 remain)");
+}

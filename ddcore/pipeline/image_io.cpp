@@ -13,6 +13,10 @@
 #define STB_IMAGE_STATIC
 #define STBI_NO_STDIO  // we read files ourselves for clear open errors
 #define STBI_FAILURE_USERMSG
+// JPEG and PNG only, as documented: stb's other decoders (TGA has no magic number, so almost any
+// bytes start one) would widen what a stray or hostile file can reach.
+#define STBI_ONLY_JPEG
+#define STBI_ONLY_PNG
 #if defined(__GNUC__)
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wunused-function"
@@ -48,13 +52,49 @@ bool jpeg_truncated(const uint8_t* d, size_t n) {
     return true;
 }
 
+// stb trusts a PNG chunk's length field and grows its buffer to it (up to 2 GB) before it finds
+// the bytes missing, so walk the chunks first: each must fit in what is left of the file. Returns
+// "" for a well-formed chunk list (or not a PNG), else what is wrong.
+std::string png_chunk_fault(const uint8_t* d, size_t n) {
+    static const uint8_t sig[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
+    if (n < 8 || std::memcmp(d, sig, 8) != 0) return "";
+    size_t pos = 8;
+    while (pos < n) {
+        if (n - pos < 8) return strfmt("truncated PNG: %zu stray bytes at offset %zu", n - pos, pos);
+        const uint32_t len = uint32_t(d[pos]) << 24 | uint32_t(d[pos + 1]) << 16 | uint32_t(d[pos + 2]) << 8 | d[pos + 3];
+        const size_t left = n - pos - 8;  // after the length and type fields; data and CRC follow
+        if (uint64_t(len) + 4 > left)
+            return strfmt("truncated PNG: the chunk at offset %zu claims %u bytes and a CRC, %zu remain", pos, len, left);
+        const bool iend = std::memcmp(d + pos + 4, "IEND", 4) == 0;
+        pos += 12 + size_t(len);
+        if (iend) return "";
+    }
+    return "truncated PNG: no IEND chunk";
+}
+
+// A header may claim any size up to stb's 2^24 per side, and stb allocates the whole image
+// before it finds the pixel data missing: refuse what no camera makes (a 16k x 4k panorama
+// still fits) before decoding.
+constexpr int64_t kMaxImagePixels = int64_t(1) << 26;
+
+void check_dimensions(const uint8_t* data, int len, const std::string& name) {
+    int w = 0, h = 0, comp = 0;
+    if (stbi_info_from_memory(data, len, &w, &h, &comp) && int64_t(w) * h > kMaxImagePixels)
+        fail("%s: the image is %d x %d pixels, more than the %lld this reader accepts", name.c_str(), w, h,
+             (long long)kMaxImagePixels);
+}
+
 } // namespace
 
 Image8 decode_image_rgb8(const uint8_t* data, size_t size, const std::string& name) {
     if (size == 0) fail("%s: empty file, expected a JPEG or PNG image", name.c_str());
     if (jpeg_truncated(data, size)) fail("%s: truncated JPEG (no end-of-image marker after the last scan)", name.c_str());
+    const int len = checked_len(size, name);
+    const std::string png_fault = png_chunk_fault(data, size);
+    if (!png_fault.empty()) fail("%s: not a readable JPEG or PNG image (%s)", name.c_str(), png_fault.c_str());
+    check_dimensions(data, len, name);
     int w = 0, h = 0, comp = 0;
-    unsigned char* px = stbi_load_from_memory(data, checked_len(size, name), &w, &h, &comp, 3);
+    unsigned char* px = stbi_load_from_memory(data, len, &w, &h, &comp, 3);
     if (!px) fail("%s: not a readable JPEG or PNG image (%s)", name.c_str(), stbi_failure_reason());
     Image8 img;
     img.width = w;
@@ -73,12 +113,15 @@ Image16 decode_png_gray16(const uint8_t* data, size_t size, const std::string& n
     static const uint8_t sig[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
     if (size < 8 || std::memcmp(data, sig, 8) != 0) fail("%s: not a PNG file", name.c_str());
     const int len = checked_len(size, name);
+    const std::string png_fault = png_chunk_fault(data, size);
+    if (!png_fault.empty()) fail("%s: not a readable PNG image (%s)", name.c_str(), png_fault.c_str());
     int w = 0, h = 0, comp = 0;
     if (!stbi_info_from_memory(data, len, &w, &h, &comp))
         fail("%s: not a readable PNG image (%s)", name.c_str(), stbi_failure_reason());
     if (comp != 1 || !stbi_is_16_bit_from_memory(data, len))
         fail("%s: expected a single-channel 16-bit PNG, got %d channel(s) of %d bits", name.c_str(), comp,
              stbi_is_16_bit_from_memory(data, len) ? 16 : 8);
+    check_dimensions(data, len, name);
     stbi_us* px = stbi_load_16_from_memory(data, len, &w, &h, &comp, 1);
     if (!px) fail("%s: not a readable PNG image (%s)", name.c_str(), stbi_failure_reason());
     Image16 img;
