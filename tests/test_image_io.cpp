@@ -172,6 +172,7 @@ TEST_CASE("load_image_rgb8: missing, empty, corrupt and truncated files") {
     const std::string missing = dir / "none.jpg";
     CHECK_THROWS_WITH(load_image_rgb8(missing), ("cannot open \"" + missing + "\": No such file or directory").c_str());
     CHECK_THROWS_WITH(load_image_rgb8(dir.path), ("cannot open \"" + dir.path + "\": it is a directory").c_str());
+    CHECK_THROWS_WITH(load_image_rgb8("/dev/zero"), "cannot open \"/dev/zero\": not a regular file");
 
     ddtest::write_text(dir / "empty.png", "");
     CHECK_THROWS_WITH(load_image_rgb8(dir / "empty.png"),

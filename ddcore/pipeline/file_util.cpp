@@ -11,8 +11,12 @@ namespace dd {
 
 std::vector<uint8_t> read_file_bytes(const std::string& path, const std::string& what) {
     const std::string prefix = what.empty() ? "" : what + ": ";
+    // Devices and pipes are refused up front: /dev/zero would fill memory, a FIFO would block.
     std::error_code ec;
-    if (std::filesystem::is_directory(path, ec)) fail("%scannot open \"%s\": it is a directory", prefix.c_str(), path.c_str());
+    const std::filesystem::file_status st = std::filesystem::status(path, ec);
+    if (std::filesystem::is_directory(st)) fail("%scannot open \"%s\": it is a directory", prefix.c_str(), path.c_str());
+    if (std::filesystem::exists(st) && !std::filesystem::is_regular_file(st))
+        fail("%scannot open \"%s\": not a regular file", prefix.c_str(), path.c_str());
     FILE* f = std::fopen(path.c_str(), "rb");
     if (!f) fail("%scannot open \"%s\": %s", prefix.c_str(), path.c_str(), std::strerror(errno));
     std::vector<uint8_t> bytes;
