@@ -155,6 +155,7 @@ endif()
 # Command-line parsing shared by every dd-* tool.
 add_library(ddtools STATIC ${CMAKE_SOURCE_DIR}/examples/common/cli_args.cpp)
 target_include_directories(ddtools PUBLIC ${CMAKE_SOURCE_DIR}/examples/common)
+target_link_libraries(ddtools PUBLIC ddcore)
 file(GLOB DD_TOOL_DIRS CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/examples/dd-* ${CMAKE_SOURCE_DIR}/convert/dd-*)
 foreach(dir ${DD_TOOL_DIRS})
   file(GLOB tool_sources CONFIGURE_DEPENDS ${dir}/*.cpp)

@@ -7,6 +7,7 @@
 
 #include "cli_args.h"
 #include "test_util.h"
+#include "type_rules.h"
 
 using namespace dd::cli;
 
@@ -17,7 +18,7 @@ TEST_CASE("parse_int: the whole argument, in range of long long") {
     CHECK(parse_int("-3", &n));
     CHECK(n == -3);
     n = -7;
-    for (const char* bad : {"", "abc", "4x", "4 ", " ", "1.5", "99999999999999999999"}) {
+    for (const char* bad : {"", "abc", "4x", "4 ", " 4", " ", "1.5", "99999999999999999999"}) {
         INFO(bad);
         CHECK_FALSE(parse_int(bad, &n));
     }
@@ -40,7 +41,7 @@ TEST_CASE("parse_double / parse_float: finite numbers in the target type") {
     CHECK(d == 0.25);
     CHECK(parse_double("-1e3", &d));
     CHECK(d == -1000.0);
-    for (const char* bad : {"", "abc", "1.5m", "nan", "inf", "1e400"}) {
+    for (const char* bad : {"", "abc", "1.5m", " 2", "nan", "inf", "1e400"}) {
         INFO(bad);
         CHECK_FALSE(parse_double(bad, &d));
     }
@@ -62,7 +63,7 @@ TEST_CASE("Args walks options, values and positionals") {
     REQUIRE(args.next());
     CHECK(args.number() == 0.5);
     REQUIRE(args.next());
-    CHECK_FALSE(args.is_option());  // "-" alone is a positional (stdin by convention)
+    CHECK(args.is_option());  // "-" too: no tool reads standard input, so it is an unknown option
     REQUIRE(args.next());
     CHECK(args.unsigned64() == 9);
     CHECK_FALSE(args.next());
@@ -77,13 +78,22 @@ TEST_CASE("usage errors: one line naming the option and the value, exit code 2")
         {"dd-run clip.json --seed -1", "dd-run: --seed must be an integer in [0, 4294967295], got '-1'\n"},
         {"dd-run clip.json --lidar-keep half", "dd-run: --lidar-keep must be a finite number, got 'half'\n"},
         {"dd-run clip.json --model", "dd-run: --model needs a value\n"},
-        {"dd-parity fixture --tol 0", "dd-parity: --tol must be positive\n"},
+        {"dd-parity fixture --tol -1", "dd-parity: --tol must be >= 0\n"},
+        {"dd-parity -", "dd-parity: unknown option '-'\n"},
         {"dd-synth --seed 0x1", "dd-synth: --seed must be an integer in [0, 2^64), got '0x1'\n"},
         {"dd-bench model m.gguf --frames 0", "dd-bench model: --frames must be an integer in [1, 1000], got '0'\n"},
         {"dd-bench ops --threads 1,two", "dd-bench ops: --threads takes counts in [1, 4096] separated by commas, got 'two'\n"},
         {"dd-bench ops --types f32,q9_9", "dd-bench ops: unknown --types entry 'q9_9'\n"},
         {"dd-convert --random --seed 12ab", "dd-convert: --seed must be an integer in [0, 2^64), got '12ab'\n(run dd-convert --help for usage)\n"},
         {"dd-quantize in.gguf --keep", "dd-quantize: --keep needs a value\n(run dd-quantize --help for usage)\n"},
+        {"dd-quantize in.gguf out.gguf q9_9",
+         "dd-quantize: TYPE: unknown output type 'q9_9' (expected one of " + dd::output_type_list() +
+             ")\n(run dd-quantize --help for usage)\n"},
+        {"dd-convert --random --type q9_9",
+         "dd-convert: --type: unknown output type 'q9_9' (expected one of " + dd::output_type_list() +
+             ")\n(run dd-convert --help for usage)\n"},
+        {"dd-convert --random --keep x",
+         "dd-convert: --keep 'x': expected PATTERN=TYPE, e.g. 'anyview.blk.*.attn.*=f16'\n(run dd-convert --help for usage)\n"},
         {"dd-quant-eval m.gguf c.json --threads -2",
          "dd-quant-eval: --threads must be an integer in [0, 4096], got '-2'\n(run dd-quant-eval --help for usage)\n"},
         {"dd-eval p g --trunc nan", "dd-eval: --trunc must be a positive number (metres), got 'nan' (see dd-eval --help)\n"},

@@ -515,7 +515,9 @@ TEST_CASE("cli: dd-convert and dd-quantize exit codes, messages and outputs") {
     CHECK(bad.out.find("is already q8_0") != std::string::npos);
     CHECK(!exists(dir.file("q4.gguf")));
     CHECK(!exists(dir.file("q4.gguf.tmp")));
-    CHECK(run(quant + " " + f32 + " " + dir.file("z.gguf") + " q3_k").rc == 1);
+    const Run unknown_type = run(quant + " " + f32 + " " + dir.file("z.gguf") + " q3_k");
+    CHECK(unknown_type.rc == 2);  // a usage error, like every other bad argument
+    CHECK(unknown_type.out.find("dd-quantize: TYPE: unknown output type 'q3_k'") == 0);
 }
 
 TEST_CASE("gguf python package: converted files open with the right tensor count and types") {

@@ -76,9 +76,9 @@ int main(int argc, char** argv) {
             } else if (a == "--out" || a == "-o") {
                 o.out = args.value();
             } else if (a == "--type") {
-                o.type = dd::parse_output_type(args.value(), "--type");
+                o.type = args.parsed([](const std::string& v) { return dd::parse_output_type(v, "--type"); });
             } else if (a == "--keep") {
-                o.keeps.push_back(dd::parse_keep_rule(args.value()));
+                o.keeps.push_back(args.parsed(dd::parse_keep_rule));
             } else if (a == "--random") {
                 o.random = true;
             } else if (a == "--seed") {

@@ -37,7 +37,7 @@ int main(int argc, char** argv) {
                 usage(stdout);
                 return 0;
             } else if (a == "--keep") {
-                o.keeps.push_back(dd::parse_keep_rule(args.value()));
+                o.keeps.push_back(args.parsed(dd::parse_keep_rule));
             } else if (a == "--quiet" || a == "-q") {
                 quiet = true;
             } else if (args.is_option()) {
@@ -49,7 +49,11 @@ int main(int argc, char** argv) {
         if (pos.size() != 3) args.fail("expected IN.gguf OUT.gguf TYPE");
         o.in = pos[0];
         o.out = pos[1];
-        o.type = dd::parse_output_type(pos[2], "TYPE");
+        try {
+            o.type = dd::parse_output_type(pos[2], "TYPE");
+        } catch (const dd::Error& e) {
+            args.fail(e.what());
+        }
         if (quiet) o.log = nullptr;
         const auto t0 = std::chrono::steady_clock::now();
         dd::TypeSummary s = dd::requantize_model(o);

@@ -1,5 +1,6 @@
 #include "cli_args.h"
 
+#include <cctype>
 #include <cerrno>
 #include <cmath>
 #include <cstdio>
@@ -8,7 +9,7 @@
 namespace dd::cli {
 
 bool parse_int(const std::string& s, long long* out) {
-    if (s.empty()) return false;
+    if (s.empty() || std::isspace(static_cast<unsigned char>(s[0]))) return false;  // strtoll skips spaces
     char* end = nullptr;
     errno = 0;
     const long long v = std::strtoll(s.c_str(), &end, 10);
@@ -29,7 +30,7 @@ bool parse_u64(const std::string& s, uint64_t* out) {
 }
 
 bool parse_double(const std::string& s, double* out) {
-    if (s.empty()) return false;
+    if (s.empty() || std::isspace(static_cast<unsigned char>(s[0]))) return false;  // strtod skips spaces
     char* end = nullptr;
     const double v = std::strtod(s.c_str(), &end);
     if (*end || !std::isfinite(v)) return false;

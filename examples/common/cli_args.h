@@ -7,9 +7,12 @@
 #include <string>
 #include <vector>
 
+#include "tensor/error.h"
+
 namespace dd::cli {
 
-// The whole of s as a number; false for an empty string, trailing characters, overflow, or (for
+// The whole of s as a number; false for an empty string, leading spaces, trailing characters,
+// overflow, or (for
 // parse_double and parse_float) a value that is not finite in that type.
 bool parse_int(const std::string& s, long long* out);
 bool parse_u64(const std::string& s, uint64_t* out);
@@ -27,7 +30,7 @@ public:
 
     bool next();                      // moves to the next argument; false after the last
     const std::string& arg() const { return args_[i_]; }
-    bool is_option() const { return arg().size() > 1 && arg()[0] == '-'; }
+    bool is_option() const { return !arg().empty() && arg()[0] == '-'; }  // "-" too: no tool reads stdin
 
     // The current option's value: the next argument ("--x needs a value" when there is none).
     std::string value();
@@ -36,6 +39,17 @@ public:
     uint64_t unsigned64();
     // The value as a finite number; the caller checks its range with a message in its own units.
     double number();
+
+    // parse(value()) for a parser that throws dd::Error on a bad value (the library's type and
+    // rule parsers); its message becomes the usage error.
+    template <class Parse> auto parsed(Parse&& parse) {
+        const std::string v = value();
+        try {
+            return parse(v);
+        } catch (const dd::Error& e) {
+            fail(e.what());
+        }
+    }
 
     [[noreturn]] void fail(const std::string& msg) const;
 

@@ -225,7 +225,7 @@ int main(int argc, char** argv) {
         else if (a == "--threads") o.threads = int(args.integer(0, 4096));
         else if (a == "--tol") {
             o.tol = args.number();
-            if (!(o.tol > 0)) args.fail("--tol must be positive");
+            if (!(o.tol >= 0)) args.fail("--tol must be >= 0");  // 0: exact match
         } else if (a == "--verbose") o.verbose = true;
         else if (args.is_option()) args.fail("unknown option '" + a + "'");
         else o.fixture = a;
