@@ -61,9 +61,9 @@ build() {  # build OUT KIND TARGET SRC...; KIND: fuzz (libFuzzer), check (replay
     fuzz) extra=(-fsanitize=fuzzer "${sanitize[@]}" ${!target_flags+"${!target_flags}"}) ;;
     check) extra=("${sanitize[@]}" ${!target_flags+"${!target_flags}"} tests/fuzz/replay_main.cpp) ;;
   esac
-  if stale "$o" "$@" ddcore/tensor/*.h ddcore/pipeline/*.h tests/fuzz/replay_main.cpp "$0"; then
+  if stale "$o" "$@" ddcore/tensor/*.h ddcore/pipeline/*.h tests/*.h tests/fuzz/*.h tests/fuzz/replay_main.cpp "$0"; then
     echo "fuzz: building $o" >&2
-    "$cxx" "${flags[@]}" "${extra[@]}" "$@" -o "$o"
+    "$cxx" "${flags[@]}" ${extra[@]+"${extra[@]}"} "$@" -o "$o"
   fi
 }
 
@@ -87,6 +87,7 @@ fi
 for target in ${FUZZ_TARGETS:-gguf safetensors lidar image clip}; do
   build_target "$target"
   seeds="$out/seeds/$target" corpus="fuzz-corpus/$target"
+  rm -rf "$seeds"  # written afresh: a seed the writer no longer makes must not linger
   mkdir -p "$seeds" "$corpus"
   "$out/make_${target}_seeds" "$seeds"
   if [ $mode = check ]; then
@@ -98,5 +99,5 @@ for target in ${FUZZ_TARGETS:-gguf safetensors lidar image clip}; do
   [ -f "tests/fuzz/$target.dict" ] && dict=(-dict="tests/fuzz/$target.dict")
   echo "fuzz: $target for ${seconds}s (corpus $corpus, seeds $seeds)" >&2
   "$out/fuzz_$target" -max_total_time="$seconds" -max_len=16384 -timeout=10 -rss_limit_mb=2048 \
-    "${dict[@]}" -artifact_prefix="$out/artifacts/$target-" -print_final_stats=1 "$corpus" "$seeds"
+    ${dict[@]+"${dict[@]}"} -artifact_prefix="$out/artifacts/$target-" -print_final_stats=1 "$corpus" "$seeds"
 done

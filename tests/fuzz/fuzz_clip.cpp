@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
 #include <string>
 #include <vector>
 
@@ -30,6 +31,7 @@ extern "C" int LLVMFuzzerInitialize(int*, char***) {
     char tmpl[] = "/tmp/fuzz-clip-XXXXXX";
     if (!mkdtemp(tmpl)) __builtin_trap();
     g_dir = tmpl;
+    std::atexit([] { std::filesystem::remove_all(g_dir); });
     std::vector<uint8_t> rgb(8 * 4 * 3);
     for (size_t i = 0; i < rgb.size(); ++i) rgb[i] = uint8_t(i * 7);
     dd::write_png_rgb8(g_dir + "/a.png", rgb.data(), 8, 4);
