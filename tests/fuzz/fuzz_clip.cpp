@@ -3,6 +3,8 @@
 // scratch directory that also holds a valid 8x4 RGB image (a.png), a 16-bit depth map the same
 // size (d.png) and a KITTI point cloud (p.bin), so inputs that name them reach the image, depth
 // map and LiDAR code as well as the JSON validation.
+#include <unistd.h>
+
 #include <cstddef>
 #include <cstdint>
 #include <cstdio>
@@ -28,9 +30,8 @@ void write_file(const std::string& path, const void* data, size_t n) {
 } // namespace
 
 extern "C" int LLVMFuzzerInitialize(int*, char***) {
-    char tmpl[] = "/tmp/fuzz-clip-XXXXXX";
-    if (!mkdtemp(tmpl)) __builtin_trap();
-    g_dir = tmpl;
+    g_dir = (std::filesystem::temp_directory_path() / ("fuzz-clip-" + std::to_string(getpid()))).string();
+    std::filesystem::create_directories(g_dir);
     std::atexit([] { std::filesystem::remove_all(g_dir); });
     std::vector<uint8_t> rgb(8 * 4 * 3);
     for (size_t i = 0; i < rgb.size(); ++i) rgb[i] = uint8_t(i * 7);
