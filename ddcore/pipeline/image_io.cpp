@@ -52,12 +52,16 @@ bool jpeg_truncated(const uint8_t* d, size_t n) {
     return true;
 }
 
+bool is_png(const uint8_t* d, size_t n) {
+    static const uint8_t sig[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
+    return n >= 8 && std::memcmp(d, sig, 8) == 0;
+}
+
 // stb trusts a PNG chunk's length field and grows its buffer to it (up to 2 GB) before it finds
 // the bytes missing, so walk the chunks first: each must fit in what is left of the file. Returns
 // "" for a well-formed chunk list (or not a PNG), else what is wrong.
 std::string png_chunk_fault(const uint8_t* d, size_t n) {
-    static const uint8_t sig[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
-    if (n < 8 || std::memcmp(d, sig, 8) != 0) return "";
+    if (!is_png(d, n)) return "";
     size_t pos = 8;
     while (pos < n) {
         if (n - pos < 8) return strfmt("truncated PNG: %zu stray bytes at offset %zu", n - pos, pos);
@@ -77,9 +81,8 @@ std::string png_chunk_fault(const uint8_t* d, size_t n) {
 // still fits) before decoding.
 constexpr int64_t kMaxImagePixels = int64_t(1) << 26;
 
-void check_dimensions(const uint8_t* data, int len, const std::string& name) {
-    int w = 0, h = 0, comp = 0;
-    if (stbi_info_from_memory(data, len, &w, &h, &comp) && int64_t(w) * h > kMaxImagePixels)
+void check_dimensions(int w, int h, const std::string& name) {
+    if (int64_t(w) * h > kMaxImagePixels)
         fail("%s: the image is %d x %d pixels, more than the %lld this reader accepts", name.c_str(), w, h,
              (long long)kMaxImagePixels);
 }
@@ -92,8 +95,8 @@ Image8 decode_image_rgb8(const uint8_t* data, size_t size, const std::string& na
     const int len = checked_len(size, name);
     const std::string png_fault = png_chunk_fault(data, size);
     if (!png_fault.empty()) fail("%s: not a readable JPEG or PNG image (%s)", name.c_str(), png_fault.c_str());
-    check_dimensions(data, len, name);
     int w = 0, h = 0, comp = 0;
+    if (stbi_info_from_memory(data, len, &w, &h, &comp)) check_dimensions(w, h, name);  // else stbi_load says why
     unsigned char* px = stbi_load_from_memory(data, len, &w, &h, &comp, 3);
     if (!px) fail("%s: not a readable JPEG or PNG image (%s)", name.c_str(), stbi_failure_reason());
     Image8 img;
@@ -110,8 +113,7 @@ Image8 load_image_rgb8(const std::string& path) {
 }
 
 Image16 decode_png_gray16(const uint8_t* data, size_t size, const std::string& name) {
-    static const uint8_t sig[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
-    if (size < 8 || std::memcmp(data, sig, 8) != 0) fail("%s: not a PNG file", name.c_str());
+    if (!is_png(data, size)) fail("%s: not a PNG file", name.c_str());
     const int len = checked_len(size, name);
     const std::string png_fault = png_chunk_fault(data, size);
     if (!png_fault.empty()) fail("%s: not a readable PNG image (%s)", name.c_str(), png_fault.c_str());
@@ -121,7 +123,7 @@ Image16 decode_png_gray16(const uint8_t* data, size_t size, const std::string& n
     if (comp != 1 || !stbi_is_16_bit_from_memory(data, len))
         fail("%s: expected a single-channel 16-bit PNG, got %d channel(s) of %d bits", name.c_str(), comp,
              stbi_is_16_bit_from_memory(data, len) ? 16 : 8);
-    check_dimensions(data, len, name);
+    check_dimensions(w, h, name);
     stbi_us* px = stbi_load_16_from_memory(data, len, &w, &h, &comp, 1);
     if (!px) fail("%s: not a readable PNG image (%s)", name.c_str(), stbi_failure_reason());
     Image16 img;

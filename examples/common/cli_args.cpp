@@ -61,29 +61,32 @@ std::string Args::value() {
     return args_[++i_];
 }
 
+namespace {
+
+// The current option's value, parsed and accepted by ok; else "FLAG must be EXPECTED, got 'V'".
+template <class T, class Ok>
+T checked_value(Args& args, bool (*parse)(const std::string&, T*), Ok ok, const std::string& expected) {
+    const std::string flag = args.arg();
+    const std::string v = args.value();
+    T x{};
+    if (!parse(v, &x) || !ok(x)) args.fail(flag + " must be " + expected + ", got '" + v + "'");
+    return x;
+}
+
+} // namespace
+
 long long Args::integer(long long lo, long long hi) {
-    const std::string flag = arg();
-    const std::string v = value();
-    long long n = 0;
-    if (!parse_int(v, &n) || n < lo || n > hi)
-        fail(flag + " must be an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "], got '" + v + "'");
-    return n;
+    return checked_value<long long>(
+        *this, parse_int, [&](long long n) { return n >= lo && n <= hi; },
+        "an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]");
 }
 
 uint64_t Args::unsigned64() {
-    const std::string flag = arg();
-    const std::string v = value();
-    uint64_t n = 0;
-    if (!parse_u64(v, &n)) fail(flag + " must be an integer in [0, 2^64), got '" + v + "'");
-    return n;
+    return checked_value<uint64_t>(*this, parse_u64, [](uint64_t) { return true; }, "an integer in [0, 2^64)");
 }
 
 double Args::number() {
-    const std::string flag = arg();
-    const std::string v = value();
-    double x = 0;
-    if (!parse_double(v, &x)) fail(flag + " must be a finite number, got '" + v + "'");
-    return x;
+    return checked_value<double>(*this, parse_double, [](double) { return true; }, "a finite number");
 }
 
 void Args::fail(const std::string& msg) const {
