@@ -64,11 +64,14 @@ foreach(src ${DD_CORE_SOURCES})
   endif()
 endforeach()
 
-# The int8 GEMM's VNNI kernel (vpdpbusd) alone gets AVX-512 VNNI: the dispatcher runs it only
-# where cpuid reports VNNI, and no other file may let the compiler emit VNNI instructions.
+# The int8 GEMM's VNNI kernel (vpdpbusd) alone gets AVX-512 VNNI, and the bf16 matmul kernel
+# (vdpbf16ps) alone AVX512_BF16: the dispatcher runs each only where cpuid reports the
+# extension, and no other file may let the compiler emit those instructions.
 foreach(src ${DD_CORE_BUILD_SOURCES})
   if(src MATCHES "/qgemm_avx512\\.cpp$")
     set_property(SOURCE ${src} APPEND PROPERTY COMPILE_OPTIONS -mavx512vnni)
+  elseif(src MATCHES "/matmul_bf16_avx512\\.cpp$")
+    set_property(SOURCE ${src} APPEND PROPERTY COMPILE_OPTIONS -mavx512bf16)
   endif()
 endforeach()
 

@@ -2,12 +2,13 @@
 # One command for the side-by-side benchmark: runs `dd-bench model` and bench/pytorch_bench.py
 # (the upstream PyTorch network) on the same random weights, clip shape, device and thread count,
 # and prints both times per forward and their ratio. See bench/README.md.
-#   --backend cpu (default): both in fp32 on the CPU.
+#   --backend cpu (default): both in fp32 on the CPU; --backend cpu:bf16: ours with the linear
+#   layers on bf16 operands, PyTorch under torch.autocast("cpu", bfloat16).
 #   --backend cuda:bf16: ours in bf16 on the GPU, PyTorch under the upstream runner's bf16
 #   autocast; --backend cuda (= cuda:f32): both in fp32 on the GPU.
 #
 # usage: bench/compare.sh --upstream DRIVINGDEPTH_CHECKOUT [--da3 DA3_CHECKOUT] [--model F.gguf]
-#                         [--backend cpu|cuda|cuda:bf16] [--frames T] [--views V] [--threads N]
+#                         [--backend cpu|cpu:bf16|cuda|cuda:bf16] [--frames T] [--views V] [--threads N]
 #                         [--warmup W] [--runs R] [--build DIR] [--python PY] [--logs DIR]
 set -euo pipefail
 
@@ -42,9 +43,10 @@ done
 [[ $warmup =~ ^[0-9]+$ ]] || die "--warmup must be a non-negative integer, not '$warmup'"
 case "$backend" in
   cpu) pt_device=(--device cpu --precision fp32) precision=fp32 ;;
+  cpu:bf16) pt_device=(--device cpu --precision bf16) precision=bf16 ;;
   cuda|cuda:f32) pt_device=(--device cuda --precision fp32) precision=fp32 ;;
   cuda:bf16) pt_device=(--device cuda --precision bf16) precision=bf16 ;;
-  *) die "--backend must be cpu, cuda, cuda:f32 or cuda:bf16, not '$backend' (upstream has no f16 mode)" ;;
+  *) die "--backend must be cpu, cpu:bf16, cuda, cuda:f32 or cuda:bf16, not '$backend' (upstream has no f16 mode)" ;;
 esac
 ddbench="$build/bin/dd-bench" ddconvert="$build/bin/dd-convert"
 [ -x "$ddbench" ] || die "$ddbench not found: build it first (cmake --build $build --target dd-bench dd-convert)"

@@ -4,9 +4,10 @@
 Builds the upstream DrivingDepth network (NestedDepthAnything3Net from the upstream
 configs/drivingdepth.yaml), loads the same random weights that dd-bench runs (from our GGUF
 file, undoing the layout documented in gguf-weights/README.md, or from an upstream-layout
-safetensors file), and times forward passes: fp32 on the CPU with a given thread count, or on
-a CUDA GPU in fp32 or under bf16 autocast (what the upstream runner's accelerate
-`mixed_precision: bf16` does: fp32 weights, `torch.autocast("cuda", dtype=torch.bfloat16)`).
+safetensors file), and times forward passes on the CPU with a given thread count or on a CUDA
+GPU, in fp32 or under bf16 autocast (on the GPU what the upstream runner's accelerate
+`mixed_precision: bf16` does: fp32 weights, `torch.autocast("cuda", dtype=torch.bfloat16)`;
+on the CPU `torch.autocast("cpu", ...)`, beside our cpu:bf16).
 
 What one timed forward is: the network only, the same graph that `dd-bench model` runs --
 `model.da3(images, w2c, K, sp_depth=prompt, views=V)` (camera encoder, ViT-G backbone with the
@@ -24,7 +25,6 @@ Prints one JSON object on stdout; progress goes to stderr.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import importlib.abc
 import importlib.util
 import json
@@ -300,11 +300,10 @@ def main():
     ap.add_argument("--device", default="cpu", choices=["cpu", "cuda"],
                     help="where the forward runs (default cpu)")
     ap.add_argument("--precision", default="fp32", choices=["fp32", "bf16"],
-                    help="fp32, or bf16 autocast as the upstream runner (CUDA only; default fp32)")
+                    help="fp32, or bf16 autocast (on CUDA as the upstream runner; on the CPU "
+                         "torch.autocast('cpu'), the counterpart of our cpu:bf16; default fp32)")
     ap.add_argument("--json", help="also write the JSON result to this file")
     args = ap.parse_args()
-    if args.precision == "bf16" and args.device != "cuda":
-        die("--precision bf16 needs --device cuda (the upstream runner autocasts on the GPU)")
     if args.frames < 1 or args.views < 1 or args.threads < 1 or args.runs < 1 or args.warmup < 0:
         die("--frames, --views, --threads and --runs must be positive, --warmup non-negative")
 
@@ -360,8 +359,7 @@ def main():
             torch.cuda.synchronize()
 
     def autocast():
-        return torch.autocast("cuda", dtype=torch.bfloat16, enabled=args.precision == "bf16") if cuda \
-            else contextlib.nullcontext()
+        return torch.autocast(args.device, dtype=torch.bfloat16, enabled=args.precision == "bf16")
     load_s = time.perf_counter() - t_start
     log(f"{n_params:,} parameters, load {load_s:.1f} s; clip {args.frames}x{args.views} at {W}x{H}, "
         f"{torch.get_num_threads()} threads")

@@ -88,7 +88,9 @@ struct CpuStateGuard {
     bool vnni = dd::cpu::vnni_enabled();
     int threads = dd::cpu::threads();
     dd::cpu::ConvPath conv_path = dd::cpu::conv_path();
+    dd::cpu::MatmulPrecision precision = dd::cpu::matmul_precision();
     ~CpuStateGuard() {
+        dd::cpu::set_matmul_precision(precision);
         dd::cpu::set_conv_path(conv_path);
         dd::cpu::set_isa(isa);
         dd::cpu::set_vnni(vnni);

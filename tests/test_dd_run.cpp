@@ -6,6 +6,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -92,6 +93,22 @@ TEST_CASE("dd-run on the tiny clip: outputs, upstream agreement, and the C API b
     dd_result* r = nullptr;
     REQUIRE(dd_run(m, &c.clip, nullptr, &r) == DD_OK);
     for (int s = 0; s < 12; ++s) CHECK(std::memcmp(dd_result_depth(r, s), ours[size_t(s)].data(), 42 * 70 * 4) == 0);
+    dd_result_free(r);
+    dd_model_free(m);
+
+    // The CPU's bf16 precision on the same clip: close to f32, and not the same numbers.
+    mp.precision = DD_PRECISION_BF16;
+    REQUIRE(dd_model_load(tiny_model().c_str(), &mp, &m) == DD_OK);
+    REQUIRE(dd_run(m, &c.clip, nullptr, &r) == DD_OK);
+    std::vector<double> diff;
+    for (int s = 0; s < 12; ++s) {
+        const float* d16 = dd_result_depth(r, s);
+        for (int i = 0; i < 42 * 70; ++i) diff.push_back(std::fabs(d16[i] - ours[size_t(s)][size_t(i)]) / ours[size_t(s)][size_t(i)]);
+    }
+    std::sort(diff.begin(), diff.end());
+    INFO("bf16 against f32 depth: median relative difference " << diff[diff.size() / 2]);
+    CHECK(diff[diff.size() / 2] > 1e-5);
+    CHECK(diff[diff.size() / 2] < 1e-2);
     dd_result_free(r);
     dd_model_free(m);
 }
@@ -186,8 +203,8 @@ TEST_CASE("dd-run bad input: one clear message naming file and field, exit 2 or 
     expect(run_with(good, "--model " + tiny_model() + " --backend gpu"), 2, "dd-run: --backend must be auto, cpu or cuda");
     expect(run_with(good, "--model " + tiny_model() + " --precision f64"), 2,
            "dd-run: --precision must be auto, f32, bf16 or f16");
-    expect(run_with(good, "--model " + tiny_model() + " --backend cpu --precision bf16"), 3,
-           "dd-run: dd_model_load: the cpu backend computes in f32 only (precision bf16 needs CUDA)");
+    expect(run_with(good, "--model " + tiny_model() + " --backend cpu --precision f16"), 3,
+           "dd-run: dd_model_load: the cpu backend computes in f32 or bf16 (precision f16 needs CUDA)");
     if (!dd::cuda_available(nullptr))
         expect(run_with(good, "--model " + tiny_model() + " --backend cuda"), 3, "dd-run: dd_model_load: CUDA backend unavailable: ");
     struct stat st{};

@@ -151,7 +151,7 @@ TEST_CASE("unary ops on every SIMD path, strided and contiguous, with vector tai
                 auto ref = ref4(y->ne, [&](int64_t i0, int64_t i1, int64_t, int64_t) {
                     return c.f(strided ? el(x, i1, i0) : el(x, i0, i1));
                 });
-                CHECK_MESSAGE(max_rel_error(out, ref) < 1e-6, "op " << int(c.op) << " isa " << cpu::isa_name(isa));
+                CHECK_MESSAGE(max_rel_error(out, ref) < 1e-6, "op " << int(c.op) << " isa " << std::string(cpu::isa_name(isa)));
             }
     }
 }
@@ -189,7 +189,7 @@ TEST_CASE("affine and swiglu on every SIMD path, contiguous and strided") {
                 const double gt = el(x, i0, i1, i2) * 0.5 + 0.25, up = el(x, i0 + 21, i1, i2) * 0.5 + 0.25;
                 return gt / (1 + std::exp(-gt)) * up;
             });
-            CHECK_MESSAGE(max_rel_error(out, ref) < 1e-6, "isa " << cpu::isa_name(isa) << " strided " << strided);
+            CHECK_MESSAGE(max_rel_error(out, ref) < 1e-6, "isa " << std::string(cpu::isa_name(isa)) << " strided " << strided);
         }
     }
 }
@@ -270,6 +270,27 @@ TEST_CASE("linear through the graph: strided input is made row-uniform, bias add
     });
     CHECK(max_rel_error(out, ref) < 1e-6);
     CHECK_THROWS_WITH(linear(x, w, b), "linear: input 'x' [10, 6, 3, 1] has 10 features, weight 'w' [8, 5, 1, 1] expects 8");
+}
+
+TEST_CASE("the cpu:bf16 backend runs linear layers on bf16-rounded operands, only during its compute") {
+    Graph g;
+    Tensor* x = filled(g, 40, 12, 1, 1, 31, "x");
+    Tensor* w = filled(g, 40, 24, 1, 1, 32, "w");
+    Tensor* y = linear(x, w, nullptr);
+    g.output(y);
+    auto be = make_backend("cpu:bf16", 2);
+    CHECK(be->name() == "cpu:bf16");
+    be->compute(g);
+    CHECK(cpu::matmul_precision() == cpu::MatmulPrecision::F32);  // restored on this thread
+    std::vector<float> out(size_t(y->nelements()));
+    be->read(y, out.data());
+    const auto r16 = [](double v) { return double(bf16_to_fp32(fp32_to_bf16(float(v)))); };
+    auto ref = ref4(y->ne, [&](int64_t n, int64_t m, int64_t, int64_t) {
+        double acc = 0;
+        for (int k = 0; k < 40; ++k) acc += r16(el(x, k, m)) * r16(el(w, k, n));
+        return acc;
+    });
+    CHECK(max_rel_error(out, ref) < 1e-6);
 }
 
 TEST_CASE("attention on head views of a fused qkv tensor, plain and grouped") {
@@ -412,7 +433,7 @@ TEST_CASE("fused epilogues give the unfused results bit for bit, and only where 
             }
         }
         for (size_t i = 0; i < got[0].size(); ++i)
-            CHECK_MESSAGE(got[0][i] == got[1][i], "result " << i << " isa " << cpu::isa_name(isa));
+            CHECK_MESSAGE(got[0][i] == got[1][i], "result " << i << " isa " << std::string(cpu::isa_name(isa)));
         auto count = [](const std::vector<OpStats>& v, Op op) {
             for (const OpStats& s : v)
                 if (s.op == op) return s.count;
@@ -493,8 +514,8 @@ TEST_CASE("progress callback sees every node and can cancel") {
     opt.progress = [](int done, int, int) { return done < 2; };
     CHECK_THROWS_WITH(be->compute(g, opt), "cancelled");
 #ifdef DD_WITH_CUDA
-    CHECK_THROWS_WITH(make_backend("tpu"), "unknown backend 'tpu' (available: cpu, cuda, cuda:bf16, cuda:f16)");
+    CHECK_THROWS_WITH(make_backend("tpu"), "unknown backend 'tpu' (available: cpu, cpu:bf16, cuda, cuda:bf16, cuda:f16)");
 #else
-    CHECK_THROWS_WITH(make_backend("tpu"), "unknown backend 'tpu' (available: cpu)");
+    CHECK_THROWS_WITH(make_backend("tpu"), "unknown backend 'tpu' (available: cpu, cpu:bf16)");
 #endif
 }

@@ -30,8 +30,12 @@ struct Shape {
 
 constexpr float kSentinel = -12345.0f;
 
+float bf16_rounded(float v) { return bf16_to_fp32(fp32_to_bf16(v)); }
+
 // Runs one matmul and checks it. Returns the output (with sentinels in the ldy padding).
-std::vector<float> run_and_check(std::mt19937& rng, const Shape& s, DType type, double tol) {
+// bf16: the reference multiplies x and W rounded to bfloat16 (matmul's bf16 precision).
+std::vector<float> run_and_check(std::mt19937& rng, const Shape& s, DType type, double tol,
+                                 bool bf16 = false) {
     const int64_t ldx = s.K + s.ldx_extra, ldy = s.N + s.ldy_extra;
     const std::vector<float> x = kt::random_floats(rng, size_t(std::max<int64_t>(1, s.M * ldx)));
     const kt::Weights w = kt::make_weights(rng, type, s.N, s.K);
@@ -47,7 +51,8 @@ std::vector<float> run_and_check(std::mt19937& rng, const Shape& s, DType type, 
         for (int64_t n = 0; n < s.N; ++n) {
             double acc = s.bias ? bias[size_t(n)] : 0.0, mag = std::fabs(acc);
             for (int64_t k = 0; k < s.K; ++k) {
-                const double p = double(x[size_t(m * ldx + k)]) * w.values[size_t(n * s.K + k)];
+                const float xv = x[size_t(m * ldx + k)], wv = w.values[size_t(n * s.K + k)];
+                const double p = bf16 ? double(bf16_rounded(xv)) * bf16_rounded(wv) : double(xv) * wv;
                 acc += p;
                 mag += std::fabs(p);
             }
@@ -61,8 +66,8 @@ std::vector<float> run_and_check(std::mt19937& rng, const Shape& s, DType type, 
     const double err = kt::worst_relative_error(got, want, scale);
     CHECK_MESSAGE(err <= tol, "M " << s.M << " N " << s.N << " K " << s.K << " ldx " << ldx
                                    << " ldy " << ldy << " type " << std::string(dtype_name(type)) << " isa "
-                                   << cpu::isa_name(cpu::active_isa()) << " threads "
-                                   << cpu::threads() << ": relative error " << err);
+                                   << std::string(cpu::isa_name(cpu::active_isa())) << " threads "
+                                   << cpu::threads() << std::string(bf16 ? " bf16" : "") << ": relative error " << err);
     return y;
 }
 
@@ -140,6 +145,57 @@ TEST_CASE("matmul with tiny cache blocks exercises every block boundary") {
     }
 }
 
+TEST_CASE("matmul under bf16 precision multiplies the bf16-rounded operands, summing in f32") {
+    kt::CpuStateGuard guard;
+    cpu::set_matmul_precision(cpu::MatmulPrecision::BF16);
+    std::mt19937 rng(4321);
+    for (cpu::Isa isa : kt::available_isas()) {
+        cpu::set_isa(isa);
+        const cpu::gemm::Kernel k = cpu::gemm::active_kernel(1 << 20, DType::F32, cpu::gemm::Product::Matmul);
+        CHECK(k.operands == (cpu::bf16_dot_active() ? cpu::gemm::Operands::Bf16Pairs : cpu::gemm::Operands::Bf16Rounded));
+        CHECK(cpu::gemm::active_kernel(1 << 20, DType::F32, cpu::gemm::Product::Conv).operands == cpu::gemm::Operands::F32);
+        for (bool tiny : {false, true}) {
+            // Tiny blocks: k blocks of 32 and, for odd K, a last block of odd length (its final
+            // bf16 pair is padded with zero).
+            if (tiny) cpu::gemm::override_blocking(2 * k.mr, 32, 3 * k.nr);
+            for (DType type : {DType::F32, DType::F16, DType::BF16, DType::Q4_K}) {
+                std::vector<Shape> shapes = shapes_for(rng, kt::block_of(type));
+                if (kt::block_of(type) == 1)
+                    for (Shape s : {Shape{1, 5, 1, 0, 0, true}, Shape{3, 40, 97, 1, 1, true},
+                                    Shape{5 * k.mr + 3, 7 * k.nr + 5, 129, 0, 2, false}})
+                        shapes.push_back(s);
+                for (const Shape& s : shapes)
+                    for (int nt : {1, 2}) {
+                        cpu::set_threads(nt);
+                        run_and_check(rng, s, type, 1e-5, true);
+                    }
+            }
+            cpu::gemm::override_blocking(0, 0, 0);
+        }
+    }
+}
+
+TEST_CASE("matmul's bf16 precision is not the f32 product, and F32 restores it") {
+    kt::CpuStateGuard guard;
+    const Shape s{20, 70, 300, 0, 0, true};
+    for (cpu::Isa isa : kt::available_isas()) {
+        cpu::set_isa(isa);
+        std::mt19937 a(5), b(5);
+        cpu::set_matmul_precision(cpu::MatmulPrecision::BF16);
+        const std::vector<float> y16 = run_and_check(a, s, DType::F32, 1e-5, true);
+        cpu::set_matmul_precision(cpu::MatmulPrecision::F32);
+        const std::vector<float> y32 = run_and_check(b, s, DType::F32, 1e-5);
+        // The same inputs with the f32 reference: bf16 rounding moves the results far more
+        // than f32 summation does (about 2^-9 of each operand).
+        double worst = 0, top = 0;
+        for (size_t i = 0; i < y16.size(); ++i) {
+            worst = std::max(worst, double(std::fabs(y16[i] - y32[i])));
+            top = std::max(top, double(std::fabs(y32[i])));
+        }
+        CHECK_MESSAGE(worst > 1e-4 * top, std::string(cpu::isa_name(isa)) << ": bf16 and f32 differ by only " << worst / top);
+    }
+}
+
 TEST_CASE("matmul with K = 0 writes the bias") {
     std::vector<float> y(6, 1.0f);
     const float bias[3] = {1, 2, 3};
@@ -200,7 +256,7 @@ TEST_CASE("matmul epilogue: GELU, LayerScale multiply and residual add after the
                             top = std::max(top, std::fabs(want));
                         }
                     CHECK_MESSAGE(worst / top < 1e-5, "M " << s.M << " N " << s.N << " K " << s.K << " isa "
-                                                           << cpu::isa_name(isa) << " tiny " << tiny << " threads " << nt
+                                                           << std::string(cpu::isa_name(isa)) << " tiny " << tiny << " threads " << nt
                                                            << ": error " << worst / top);
                 }
             cpu::gemm::override_blocking(0, 0, 0, 0);

@@ -160,7 +160,7 @@ void report_untested() {
 void use_checked(const kt::Int8Path& p) {
     kt::use(p);
     REQUIRE_MESSAGE(std::string(cpu::int8_kernel_name()) == p.kernel,
-                    "isa " << cpu::isa_name(p.isa) << " runs " << cpu::int8_kernel_name() << ", want " << p.kernel);
+                    "isa " << std::string(cpu::isa_name(p.isa)) << " runs " << std::string(cpu::int8_kernel_name()) << ", want " << std::string(p.kernel));
 }
 
 // Runs fn with every int8 kernel the CPU has, on 1 and 2 threads.

@@ -64,7 +64,6 @@ dd_status guarded(dd_status general, F fn) {
 
 // The make_backend name for the params' backend and precision, or an error status.
 dd_status resolve_backend(const dd_model_params& p, std::string* name) {
-    const char* precisions[] = {"auto", "f32", "bf16", "f16"};
     if (int(p.precision) < 0 || int(p.precision) > 3)
         return set_error(DD_ERR_INVALID_ARGUMENT, dd::strfmt("dd_model_load: params.precision %d is not a dd_precision", int(p.precision)));
     bool cuda = false;
@@ -80,10 +79,9 @@ dd_status resolve_backend(const dd_model_params& p, std::string* name) {
         return set_error(DD_ERR_INVALID_ARGUMENT, dd::strfmt("dd_model_load: params.backend %d is not a dd_backend", int(p.backend)));
     }
     if (!cuda) {
-        if (p.precision != DD_PRECISION_AUTO && p.precision != DD_PRECISION_F32)
-            return set_error(DD_ERR_BACKEND, dd::strfmt("dd_model_load: the cpu backend computes in f32 only (precision %s needs CUDA)",
-                                                        precisions[p.precision]));
-        *name = "cpu";
+        if (p.precision == DD_PRECISION_F16)
+            return set_error(DD_ERR_BACKEND, "dd_model_load: the cpu backend computes in f32 or bf16 (precision f16 needs CUDA)");
+        *name = p.precision == DD_PRECISION_BF16 ? "cpu:bf16" : "cpu";
         return DD_OK;
     }
     if (p.gpu_device < 0) return set_error(DD_ERR_INVALID_ARGUMENT, "dd_model_load: params.gpu_device is negative");

@@ -67,8 +67,10 @@ typedef enum {
     DD_BACKEND_AUTO = 2   /* CUDA when this build has it and a GPU is present, else the CPU */
 } dd_backend;
 
-/* Arithmetic of the network. The CPU computes in f32 only; on CUDA, bf16/f16 round the
-   matrix-product and attention operands to 16 bits (F32 sums), as the upstream bf16 runner. */
+/* Arithmetic of the network. On CUDA, bf16/f16 round the matrix-product and attention
+   operands to 16 bits (F32 sums), as the upstream bf16 runner. The CPU computes in f32 or bf16
+   (the Linear layers' operands rounded to bf16, F32 sums: vdpbf16ps on CPUs with AVX512_BF16);
+   f16 on the CPU is DD_ERR_BACKEND. */
 typedef enum {
     DD_PRECISION_AUTO = 0, /* f32 on the CPU, bf16 on CUDA */
     DD_PRECISION_F32 = 1,
@@ -143,7 +145,7 @@ typedef struct {
     int64_t n_parameters;
     char weight_type[16];     /* dominant weight type, e.g. "f32", "q8_0" */
     char name[64];            /* general.name */
-    char backend[16];         /* what runs the network: "cpu", "cuda", "cuda:bf16", "cuda:f16" */
+    char backend[16];         /* what runs the network: "cpu", "cpu:bf16", "cuda", "cuda:bf16", "cuda:f16" */
 } dd_model_info;
 
 DD_API const char *dd_version(void);

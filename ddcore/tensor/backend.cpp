@@ -10,14 +10,15 @@ namespace dd {
 
 std::unique_ptr<Backend> make_backend(const std::string& name, int threads, int gpu_device) {
     if (name == "cpu") return std::make_unique<cpu::CpuBackend>(threads);
+    if (name == "cpu:bf16") return std::make_unique<cpu::CpuBackend>(threads, cpu::MatmulPrecision::BF16);
 #ifdef DD_WITH_CUDA
     if (name.rfind("cuda", 0) == 0) return cuda::make_cuda_backend(name, gpu_device);  // threads: host work is tiny
-    fail_as(ErrorKind::Backend, "unknown backend '%s' (available: cpu, cuda, cuda:bf16, cuda:f16)", name.c_str());
+    fail_as(ErrorKind::Backend, "unknown backend '%s' (available: cpu, cpu:bf16, cuda, cuda:bf16, cuda:f16)", name.c_str());
 #else
     (void)gpu_device;
     if (name.rfind("cuda", 0) == 0)
         fail_as(ErrorKind::Backend, "backend '%s': this build has no CUDA support (rebuild with -DDD_CUDA=ON)", name.c_str());
-    fail_as(ErrorKind::Backend, "unknown backend '%s' (available: cpu)", name.c_str());
+    fail_as(ErrorKind::Backend, "unknown backend '%s' (available: cpu, cpu:bf16)", name.c_str());
 #endif
 }
 

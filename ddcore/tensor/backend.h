@@ -47,14 +47,15 @@ public:
     virtual const std::vector<OpStats>& stats() const = 0;
     virtual const std::vector<StageStats>& stage_stats() const = 0;
     // Nominal peak FLOP/s of the hardware for this backend's GEMM arithmetic (CPU: f32 FMA on
-    // the active ISA x threads at the nominal clock; GPU: the tensor cores at 16-bit precision,
+    // the active ISA x threads at the nominal clock, twice that for cpu:bf16 on AVX512_BF16; GPU: the tensor cores at 16-bit precision,
     // the FP32 cores at F32), for "% of peak" in benchmarks; 0 when unknown.
     virtual double peak_flops() const = 0;
 };
 
-// "cpu" (always available); "cuda" (F32, matches the CPU), "cuda:bf16" or "cuda:f16" (16-bit
-// GEMM and attention operands) on GPU `gpu_device` when built with DD_CUDA; unknown names
-// throw dd::Error listing the choices.
+// "cpu" (always available), "cpu:bf16" (the Linear layers' GEMM operands rounded to bf16);
+// "cuda" (F32, matches the CPU), "cuda:bf16" or "cuda:f16" (16-bit GEMM and attention
+// operands) on GPU `gpu_device` when built with DD_CUDA; unknown names throw dd::Error listing
+// the choices.
 std::unique_ptr<Backend> make_backend(const std::string& name, int threads = 0, int gpu_device = 0);
 // Whether "cuda" backends can start here (built with DD_CUDA, a device and driver present);
 // else false and, in *why, the reason.

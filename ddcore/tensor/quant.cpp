@@ -86,15 +86,6 @@ float fp16_to_fp32(uint16_t h) {
     return float_of(sign | (static_cast<uint32_t>(e + 127) << 23) | ((mant & 0x3ff) << 13));
 }
 
-uint16_t fp32_to_bf16(float f) {
-    const uint32_t u = bits_of(f);
-    if ((u & 0x7fffffff) > 0x7f800000) return static_cast<uint16_t>((u >> 16) | 0x40); // quiet NaN
-    // Adding 0x7fff plus the kept lsb rounds to nearest even; overflow carries into Inf.
-    return static_cast<uint16_t>((u + 0x7fff + ((u >> 16) & 1)) >> 16);
-}
-
-float bf16_to_fp32(uint16_t h) { return float_of(static_cast<uint32_t>(h) << 16); }
-
 namespace {
 
 // ggml casts q + 0.5 (always >= 0 for finite input) to an integer, truncating, then caps it.

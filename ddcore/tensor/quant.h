@@ -2,6 +2,7 @@
 // Block layouts are byte-identical to ggml's (ggml-common.h), so GGUF tensors interoperate.
 #pragma once
 #include <cstdint>
+#include <cstring>
 
 #include "dtype.h"
 
@@ -10,9 +11,21 @@ namespace dd {
 // IEEE half <-> float (round to nearest even; NaN/Inf preserved).
 uint16_t fp32_to_fp16(float f);
 float fp16_to_fp32(uint16_t h);
-// bfloat16 <-> float (round to nearest even; NaN stays NaN).
-uint16_t fp32_to_bf16(float f);
-float bf16_to_fp32(uint16_t h);
+// bfloat16 <-> float (round to nearest even; NaN stays NaN). Inline: the CPU GEMM's bf16
+// precision rounds every packed operand.
+inline uint16_t fp32_to_bf16(float f) {
+    uint32_t u;
+    std::memcpy(&u, &f, sizeof u);
+    if ((u & 0x7fffffff) > 0x7f800000) return static_cast<uint16_t>((u >> 16) | 0x40); // quiet NaN
+    // Adding 0x7fff plus the kept lsb rounds to nearest even; overflow carries into Inf.
+    return static_cast<uint16_t>((u + 0x7fff + ((u >> 16) & 1)) >> 16);
+}
+inline float bf16_to_fp32(uint16_t h) {
+    const uint32_t u = static_cast<uint32_t>(h) << 16;
+    float f;
+    std::memcpy(&f, &u, sizeof f);
+    return f;
+}
 
 constexpr int QK4_0 = 32, QK4_1 = 32, QK5_0 = 32, QK5_1 = 32, QK8_0 = 32;
 

@@ -83,7 +83,7 @@ int bench_model(const std::vector<std::string>& args) {
         else path = a;
     }
     if (path.empty())
-        cli.fail("usage: dd-bench model MODEL.gguf [--frames T] [--views V] [--threads N] [--backend cpu|cuda|cuda:bf16]\n"
+        cli.fail("usage: dd-bench model MODEL.gguf [--frames T] [--views V] [--threads N] [--backend cpu|cpu:bf16|cuda|cuda:bf16]\n"
              "       [--runs N]  (N > 1: the first run warms up, e.g. uploads weights to the GPU; the last is reported)");
     auto t_load = std::chrono::steady_clock::now();
     auto model = GgufFile::open(path);
@@ -186,9 +186,14 @@ int bench_model(const std::vector<std::string>& args) {
     for (const OpStats& s : ops)
         std::printf("| %s | %d | %.3f | %.1f | %s |\n", op_name(s.op), s.count, s.seconds,
                     s.seconds > 0 ? s.flops * 1e-9 / s.seconds : 0.0, pct(s.flops, s.seconds).c_str());
-    if (backend->name() == "cpu")
+    const bool on_cpu = backend->name().rfind("cpu", 0) == 0;
+    const bool bf16_dot = backend->name() == "cpu:bf16" && cpu::bf16_dot_active();
+    if (on_cpu)
         std::printf("\nconv2d GFLOP are counted as direct convolution; the CPU runs 3x3 stride-1 ones with >= 64 input\n"
                     "channels by Winograd F(2x2,3x3), 2.25x fewer multiplies (DD_CONV=gemm turns it off)\n");
+    if (backend->name() == "cpu:bf16")
+        std::printf("cpu:bf16: the linear layers multiply bf16-rounded operands %s\n",
+                    bf16_dot ? "with vdpbf16ps (AVX512_BF16)" : "on the f32 kernels (no AVX512_BF16 here: f32 speed)");
     if (runs > 1) std::printf("\nprofiled run %.3f s (per-node timing on; the tables above are from it)", profiled);
     std::printf("\nwall %.3f s (load %.2f s), %.0f GFLOP, %.1f GFLOP/s; planner peak %.2f GB (%.2f GB without reuse); "
                 "peak RSS %.2f GB\n",
@@ -196,10 +201,11 @@ int bench_model(const std::vector<std::string>& args) {
                 backend->naive_bytes() / 1e9, peak_rss_gb());
     if (peak > 0)
         std::printf("nominal peak %.1f GFLOP/s (%s); the whole run reached %s of it\n", peak * 1e-9,
-                    backend->name() == "cpu" ? strfmt("%d threads x %.1f, %s f32 FMA at %.0f MHz", cpu::threads(),
-                                                      cpu::peak_gflops_per_core(cpu::active_isa()),
-                                                      cpu::isa_name(cpu::active_isa()), cpu::nominal_mhz()).c_str()
-                                             : "SMs x clock x the datasheet rate per SM",
+                    on_cpu ? strfmt("%d threads x %.1f, %s %s at %.0f MHz", cpu::threads(),
+                                    cpu::peak_gflops_per_core(cpu::active_isa()) * (bf16_dot ? 2 : 1),
+                                    cpu::isa_name(cpu::active_isa()), bf16_dot ? "bf16 dot" : "f32 FMA",
+                                    cpu::nominal_mhz()).c_str()
+                           : "SMs x clock x the datasheet rate per SM",
                     pct(total_flops, wall).c_str());
 #ifdef DD_WITH_CUDA
     if (auto* cb = dynamic_cast<cuda::CudaBackend*>(backend.get()))

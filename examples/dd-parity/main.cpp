@@ -36,7 +36,7 @@ struct Options {
 };
 
 void usage() {
-    std::puts("usage: dd-parity FIXTURE_DIR [--gguf MODEL.gguf] [--backend cpu|cuda|cuda:bf16] [--threads N] [--tol 1e-4]\n"
+    std::puts("usage: dd-parity FIXTURE_DIR [--gguf MODEL.gguf] [--backend cpu|cpu:bf16|cuda|cuda:bf16] [--threads N] [--tol 1e-4]\n"
               "                 [--verbose]\n"
               "Runs the network on FIXTURE_DIR/inputs.safetensors and compares with expected.safetensors.\n"
               "Without --gguf, FIXTURE_DIR/model.safetensors (+ config.json) is converted to F32 first.\n"

@@ -50,7 +50,7 @@ void usage(FILE* f) {
         "  --backend B    auto|cpu|cuda (default auto: cuda when this build has it and a GPU is\n"
         "                 present, else cpu)\n"
         "  --precision P  auto|f32|bf16|f16 (default auto: f32 on the CPU, bf16 on CUDA as the\n"
-        "                 upstream runner; the CPU computes in f32 only)\n"
+        "                 upstream runner; the CPU has f32 and bf16)\n"
         "  --gpu N        CUDA device index (default 0)\n"
         "  --threads N    CPU threads (default: all cores)\n"
         "  --mode M       auto|drivingdepth|da3-roe|da3 (default auto: drivingdepth when the model has\n"

@@ -119,9 +119,19 @@ int main(int argc, char **argv) {
     EXPECT(dd_model_load(model_path, &mp, &m) == DD_ERR_INVALID_ARGUMENT);
     EXPECT(strstr(dd_last_error(), "struct_size is 4") != NULL);
     mp = dd_model_default_params();
-    mp.precision = DD_PRECISION_BF16;
+    mp.precision = DD_PRECISION_F16;
     EXPECT(dd_model_load(model_path, &mp, &m) == DD_ERR_BACKEND);
-    EXPECT(strcmp(dd_last_error(), "dd_model_load: the cpu backend computes in f32 only (precision bf16 needs CUDA)") == 0);
+    EXPECT(strcmp(dd_last_error(), "dd_model_load: the cpu backend computes in f32 or bf16 (precision f16 needs CUDA)") == 0);
+    mp.precision = DD_PRECISION_BF16;
+    EXPECT(dd_model_load(model_path, &mp, &m) == DD_OK);
+    if (m) {
+        memset(&info, 0, sizeof info);
+        info.struct_size = sizeof info;
+        EXPECT(dd_model_get_info(m, &info) == DD_OK);
+        EXPECT(strcmp(info.backend, "cpu:bf16") == 0);
+        dd_model_free(m);
+        m = NULL;
+    }
     mp = dd_model_default_params();
     mp.backend = (dd_backend)7;
     EXPECT(dd_model_load(model_path, &mp, &m) == DD_ERR_INVALID_ARGUMENT);

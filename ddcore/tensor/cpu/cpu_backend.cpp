@@ -10,15 +10,37 @@
 
 namespace dd::cpu {
 
-CpuBackend::CpuBackend(int threads) : threads_(threads) { set_threads(threads); }
+namespace {
+
+// The matmul precision is per thread: set for one compute, restored however it ends.
+class ScopedMatmulPrecision {
+public:
+    explicit ScopedMatmulPrecision(MatmulPrecision p) : saved_(matmul_precision()) { set_matmul_precision(p); }
+    ~ScopedMatmulPrecision() { set_matmul_precision(saved_); }
+    ScopedMatmulPrecision(const ScopedMatmulPrecision&) = delete;
+    ScopedMatmulPrecision& operator=(const ScopedMatmulPrecision&) = delete;
+
+private:
+    MatmulPrecision saved_;
+};
+
+} // namespace
+
+CpuBackend::CpuBackend(int threads, MatmulPrecision precision) : threads_(threads), precision_(precision) {
+    set_threads(threads);
+}
 
 double CpuBackend::peak_flops() const {
     const int n = threads_ > 0 ? threads_ : threads();
-    return 1e9 * n * peak_gflops_per_core(active_isa());
+    // vdpbf16ps does twice the multiply-adds of an f32 FMA per instruction.
+    const double per_core = peak_gflops_per_core(active_isa()) *
+                            (precision_ == MatmulPrecision::BF16 && bf16_dot_active() ? 2 : 1);
+    return 1e9 * n * per_core;
 }
 
 void CpuBackend::compute(Graph& g, const ComputeOptions& opt) {
     set_threads(threads_);
+    const ScopedMatmulPrecision precision(precision_);
     const Fusions fused = find_fusions(g.schedule(), g.size());
     plan_ = plan_memory(g, fused.storage_of);
     arena_.resize(plan_.arena_bytes);  // grows only; reused across calls

@@ -6,13 +6,16 @@
 
 #include "../backend.h"
 #include "../planner.h"
+#include "kernels.h"
 
 namespace dd::cpu {
 
+// "cpu:bf16" (precision BF16) runs the Linear layers' GEMMs on bf16 operands
+// (MatmulPrecision in kernels.h); everything else stays f32.
 class CpuBackend : public Backend {
 public:
-    explicit CpuBackend(int threads);
-    std::string name() const override { return "cpu"; }
+    explicit CpuBackend(int threads, MatmulPrecision precision = MatmulPrecision::F32);
+    std::string name() const override { return precision_ == MatmulPrecision::BF16 ? "cpu:bf16" : "cpu"; }
     void compute(Graph& g, const ComputeOptions& opt) override;
     void read(const Tensor* t, void* dst) const override;
     size_t peak_bytes() const override { return plan_.arena_bytes; }
@@ -23,6 +26,7 @@ public:
 
 private:
     int threads_;
+    MatmulPrecision precision_;
     MemoryPlan plan_;
     std::vector<unsigned char> arena_;
     std::vector<OpStats> stats_;

@@ -58,8 +58,33 @@ Workspace workspace(const Kernel& k, int threads) {
 
 // ---- packing -------------------------------------------------------------------------------
 
+namespace {
+
+float bf16_rounded(float x) { return bf16_to_fp32(fp32_to_bf16(x)); }
+
+// The packed panel (kc x width floats) as `ops` wants it; see Operands. Pairs are written in
+// place: word (p, i) lands at p * width + i, which no later pair reads (they read rows >= 2p).
+void finish_operands(Operands ops, float* dst, int width, int64_t kc) {
+    if (ops == Operands::Bf16Rounded) {
+        for (int64_t e = 0; e < kc * width; ++e) dst[e] = bf16_rounded(dst[e]);
+        return;
+    }
+    for (int64_t p = 0; p < (kc + 1) / 2; ++p) {
+        const float* even = dst + 2 * p * width;
+        const float* odd = 2 * p + 1 < kc ? even + width : nullptr;
+        float* out = dst + p * width;
+        for (int i = 0; i < width; ++i) {
+            const uint32_t word = uint32_t(fp32_to_bf16(even[i])) |
+                                  uint32_t(odd ? fp32_to_bf16(odd[i]) : 0) << 16;
+            std::memcpy(out + i, &word, sizeof word);
+        }
+    }
+}
+
+} // namespace
+
 void pack_panel(const RowSource& src, int64_t r0, int rows, int width, int64_t k0, int64_t kc,
-                float* dst, float* scratch) {
+                float* dst, float* scratch, Operands ops) {
     const DTypeTraits& tr = dtype_traits(src.type);
     const size_t col_bytes = size_t(k0 / tr.block_size) * tr.block_bytes;
     const auto* base = static_cast<const unsigned char*>(src.data);
@@ -100,14 +125,15 @@ void pack_panel(const RowSource& src, int64_t r0, int rows, int width, int64_t k
         for (int i = r; i < rows; ++i) o[i] = row[i][k];
         for (int i = rows; i < width; ++i) o[i] = 0.0f;
     }
+    if (ops != Operands::F32) finish_operands(ops, dst, width, kc);
 }
 
 void pack_block(const RowSource& src, int64_t r0, int64_t rows, int mr, int64_t k0, int64_t kc,
-                float* dst, float* scratch) {
+                float* dst, float* scratch, Operands ops) {
     const RowPanels panels(rows, mr);
     for (int64_t p = 0; p < panels.count; ++p) {
         const int h = panels.height(p);
-        pack_panel(src, r0 + panels.start(p), h, h, k0, kc, dst + panels.start(p) * kc, scratch);
+        pack_panel(src, r0 + panels.start(p), h, h, k0, kc, dst + panels.start(p) * kc, scratch, ops);
     }
 }
 
@@ -135,7 +161,7 @@ void prepack_a(const Kernel& kern, int nth, const RowSource& a, int64_t M, int64
         const int64_t k0 = (item / m_blocks) * kern.kc, i0 = (item % m_blocks) * mc;
         const int64_t kc = std::min(kern.kc, K - k0);
         float* s = scratch + size_t(omp_get_thread_num()) * size_t(kern.mr * kern.kc);
-        pack_block(a, i0, std::min(mc, M - i0), kern.mr, k0, kc, dst + k0 * M + i0 * kc, s);
+        pack_block(a, i0, std::min(mc, M - i0), kern.mr, k0, kc, dst + k0 * M + i0 * kc, s, kern.operands);
     }
 }
 
@@ -229,7 +255,7 @@ void gemm_panel(const Kernel& kern, int nth, const ASource& a, int64_t M, int64_
             a_block = a.packed + k0 * M + i0 * kc;
         } else {
             const int64_t key = ib * (K + 1) + k0;  // which block own_a holds
-            if (key != packed_block) pack_block(a.rows, i0, rows, mr, k0, kc, own_a, scratch);
+            if (key != packed_block) pack_block(a.rows, i0, rows, mr, k0, kc, own_a, scratch, kern.operands);
             packed_block = key;
             a_block = own_a;
         }
@@ -322,7 +348,18 @@ Kernel active_kernel(int64_t K, DType weights, Product product) {
 #endif
     default: k = kernel_scalar(); break;
     }
-    if (product == Product::Matmul) k.kc = k.kc_matmul;
+    if (product == Product::Matmul) {
+        k.kc = k.kc_matmul;
+        if (matmul_precision() == MatmulPrecision::BF16) {
+            k.operands = Operands::Bf16Rounded;
+#if defined(DD_ARCH_X86)
+            if (bf16_dot_active()) {
+                k.tile = tile_avx512_bf16();
+                k.operands = Operands::Bf16Pairs;
+            }
+#endif
+        }
+    }
     if (g_mc > 0) k.mc = round_up(g_mc, k.mr);
     const int64_t align = std::max<int64_t>(32, dtype_traits(weights).block_size);
     k.kc = round_up(g_kc > 0 ? g_kc : k.kc, align);

@@ -38,9 +38,10 @@ struct RowSource {
 // Packs rows [r0, r0 + rows) x columns [k0, k0 + kc) of src as one panel of `width` >= rows
 // rows: element (k, r) at dst[k * width + r], rows from `rows` to `width` zero. k0 and kc must
 // be multiples of the block size except where k0 + kc is the row end. scratch holds rows * kc
-// floats (used for non-F32 rows). width <= 64.
+// floats (used for non-F32 rows). width <= 64. `ops` other than F32 then rewrites the panel
+// in place as the kernel reads it (Operands in matmul_kernel.h).
 void pack_panel(const RowSource& src, int64_t r0, int rows, int width, int64_t k0, int64_t kc,
-                float* dst, float* scratch);
+                float* dst, float* scratch, Operands ops = Operands::F32);
 
 // A block of rows cut into panels of at most mr rows, as even as possible (32 rows with
 // mr 14: 11 + 11 + 10, not 14 + 14 + 4, so no panel runs a thin, slow tile). Panel p holds
@@ -54,7 +55,7 @@ struct RowPanels {
 };
 // Packs an A block (rows [r0, r0 + rows), k block [k0, k0 + kc)) as RowPanels of mr.
 void pack_block(const RowSource& src, int64_t r0, int64_t rows, int mr, int64_t k0, int64_t kc,
-                float* dst, float* scratch);
+                float* dst, float* scratch, Operands ops = Operands::F32);
 
 // The B side of one panel of n columns.
 class PanelB {
@@ -144,7 +145,8 @@ void gemm_panel(const Kernel& kern, int nth, const ASource& a, int64_t M, int64_
 // Micro-kernel and blocking of the active ISA for products of depth K with weights of type
 // `weights`: kc is a whole number of the type's blocks (and of 32), evened out so the k blocks
 // are of similar size (1152 = 3 x 384 rather than 512 + 512 + 128). A matmul starts from
-// the kernel's kc_matmul, a convolution from its kc.
+// the kernel's kc_matmul, a convolution from its kc; a matmul under MatmulPrecision::BF16
+// gets bf16 operands (the AVX512_BF16 tile where bf16_dot_active()).
 enum class Product { Matmul, Conv };
 Kernel active_kernel(int64_t K, DType weights, Product product);
 // Tuning hook for tests and timing: overrides the blocking of every kernel (0 keeps the default).

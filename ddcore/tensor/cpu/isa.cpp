@@ -44,6 +44,18 @@ bool vnni_supported() {
 #endif
 }
 
+// CPUID.(EAX=7, ECX=1):EAX bit 5 is AVX512_BF16 (sub-leaf 1 exists if CPUID.(7, 0):EAX >= 1).
+bool bf16_dot_supported() {
+#if defined(DD_ARCH_X86)
+    unsigned eax = 0, ebx = 0, ecx = 0, edx = 0;
+    if (!__get_cpuid_count(7, 0, &eax, &ebx, &ecx, &edx) || eax < 1) return false;
+    if (!__get_cpuid_count(7, 1, &eax, &ebx, &ecx, &edx)) return false;
+    return ((eax >> 5) & 1u) != 0 && cpu_has(Isa::Avx512);
+#else
+    return false;
+#endif
+}
+
 const char* isa_name(Isa isa) {
     switch (isa) {
     case Isa::Scalar: return "scalar";
@@ -82,6 +94,13 @@ void set_vnni(bool on) {
     if (on && !vnni_supported()) fail("AVX-512 VNNI is not available on this CPU or build");
     g_vnni = on;
 }
+
+static const bool g_bf16_dot = bf16_dot_supported();
+bool bf16_dot_active() { return g_bf16_dot && g_isa == Isa::Avx512; }
+
+static thread_local MatmulPrecision g_matmul_precision = MatmulPrecision::F32;
+void set_matmul_precision(MatmulPrecision p) { g_matmul_precision = p; }
+MatmulPrecision matmul_precision() { return g_matmul_precision; }
 
 void set_isa(Isa isa) {
     if (!cpu_has(isa)) fail("SIMD path '%s' is not available on this CPU or build", isa_name(isa));

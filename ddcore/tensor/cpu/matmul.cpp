@@ -22,18 +22,19 @@ constexpr int64_t kFewRows = 8;
 // Rows [first, first + n) of W as the B operand of one panel.
 class WeightPanel : public gemm::PackedPanelB {
 public:
-    WeightPanel(const gemm::RowSource& w, int64_t first, int64_t n, int nr, int64_t kc_max,
+    WeightPanel(const gemm::RowSource& w, int64_t first, int64_t n, const gemm::Kernel& kern,
                 float* buffer, float* scratch)
-        : PackedPanelB(n, nr, kc_max, buffer, scratch), w_(w), first_(first) {}
+        : PackedPanelB(n, kern.nr, kern.kc, buffer, scratch), w_(w), first_(first), ops_(kern.operands) {}
 
 protected:
     void pack_strip(int64_t j0, int64_t k0, int64_t kc, float* dst, float* scratch) const override {
-        gemm::pack_panel(w_, first_ + j0, int(std::min<int64_t>(nr_, n_ - j0)), nr_, k0, kc, dst, scratch);
+        gemm::pack_panel(w_, first_ + j0, int(std::min<int64_t>(nr_, n_ - j0)), nr_, k0, kc, dst, scratch, ops_);
     }
 
 private:
     gemm::RowSource w_;
     int64_t first_;
+    gemm::Operands ops_;
 };
 
 // Panel column j is column j of y (the panel's base pointer already points at its first one).
@@ -108,7 +109,8 @@ void matmul(int64_t M, int64_t N, int64_t K, const float* x, int64_t ldx, const 
         qgemm::matmul(M, N, K, x, ldx, w, wtype, bias, y, ldy);
         return apply_rows(epi, M, N, y, ldy);
     }
-    if (M < kFewRows) {
+    // bf16 operands go through the GEMM at any M, so the rounding never depends on the shape.
+    if (M < kFewRows && kern.operands == gemm::Operands::F32) {
         few_rows(kern, M, N, K, x, ldx, wsrc, bias, y, ldy);
         return apply_rows(epi, M, N, y, ldy);
     }
@@ -125,7 +127,7 @@ void matmul(int64_t M, int64_t N, int64_t K, const float* x, int64_t ldx, const 
     const SameColumns cols;
     for (int64_t j0 = 0; j0 < N; j0 += nc) {
         const int64_t n = std::min(nc, N - j0);
-        WeightPanel b(wsrc, j0, n, kern.nr, kern.kc, panel, scratch);
+        WeightPanel b(wsrc, j0, n, kern, panel, scratch);
         const gemm::PanelOutput out{y + j0, ldy, &cols, nullptr, bias ? bias + j0 : nullptr, epi};
         gemm::gemm_panel(kern, nth, xs, M, K, b, n, out, ws);
     }

@@ -61,7 +61,6 @@ void tile_rows(const TileArgs& t) {
     }
 }
 
-using TileFn = void (*)(const TileArgs&);
 template <int... R>
 TileFn pick(const TileArgs& t, std::integer_sequence<int, R...>) {
     static constexpr TileFn packed[] = {tile_rows<R + 1, false>...};

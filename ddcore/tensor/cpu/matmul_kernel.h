@@ -26,6 +26,15 @@ struct TileArgs {
     bool accumulate = false;
 };
 
+// How the driver packs A and B for a kernel. Bf16Rounded: f32 values rounded to bfloat16
+// (nearest even), for the f32 kernels under matmul's bf16 precision. Bf16Pairs: each k pair
+// folded into one 32-bit word (bf16 of the even k in the low half, of the odd k in the high
+// half; an odd k block ends in a pair padded with zero), element (p, i) of a panel of width w
+// at word p * w + i, for the AVX512_BF16 kernel.
+enum class Operands { F32, Bf16Rounded, Bf16Pairs };
+
+using TileFn = void (*)(const TileArgs& t);
+
 struct Kernel {
     int mr, nr;              // register tile
     // Cache blocking: an A block of mc x kc (L2) runs over a B panel of kc x nc (shared by the
@@ -34,14 +43,16 @@ struct Kernel {
     // kc_matmul replaces kc for matmul, whose packed weight panel is shared by the threads
     // and rebuilt per k block behind a barrier: deeper blocks mean fewer of those waits.
     int64_t mc, kc, nc, sweep, kc_matmul;
-    void (*tile)(const TileArgs& t);                     // must not throw
+    TileFn tile;                                         // must not throw
     float (*dot)(const float* a, const float* b, int64_t n);  // for the few-rows path
+    Operands operands = Operands::F32;
 };
 
 Kernel kernel_scalar();
 #if defined(DD_ARCH_X86)
 Kernel kernel_avx2();
 Kernel kernel_avx512();
+TileFn tile_avx512_bf16();  // kernel_avx512's tile on Bf16Pairs operands (AVX512_BF16)
 #endif
 #if defined(DD_ARCH_ARM64)
 Kernel kernel_neon();
