@@ -2,8 +2,9 @@
 # One command for the side-by-side benchmark: runs `dd-bench model` and bench/pytorch_bench.py
 # (the upstream PyTorch network) on the same random weights, clip shape, device and thread count,
 # and prints both times per forward and their ratio. See bench/README.md.
-#   --backend cpu (default): both in fp32 on the CPU; --backend cpu:bf16: ours with the linear
-#   layers on bf16 operands, PyTorch under torch.autocast("cpu", bfloat16).
+#   --backend cpu (default): both in fp32 on the CPU; --backend cpu:bf16: ours with the matmuls
+#   on bf16 operands, PyTorch under torch.autocast("cpu", bfloat16) (which also runs its convs
+#   and attention in bf16: the nearest counterpart, not the same arithmetic).
 #   --backend cuda:bf16: ours in bf16 on the GPU, PyTorch under the upstream runner's bf16
 #   autocast; --backend cuda (= cuda:f32): both in fp32 on the GPU.
 #

@@ -89,8 +89,10 @@ struct CpuStateGuard {
     int threads = dd::cpu::threads();
     dd::cpu::ConvPath conv_path = dd::cpu::conv_path();
     dd::cpu::MatmulPrecision precision = dd::cpu::matmul_precision();
+    bool bf16_dot = dd::cpu::bf16_dot_enabled();
     ~CpuStateGuard() {
         dd::cpu::set_matmul_precision(precision);
+        dd::cpu::set_bf16_dot(bf16_dot);
         dd::cpu::set_conv_path(conv_path);
         dd::cpu::set_isa(isa);
         dd::cpu::set_vnni(vnni);

@@ -147,10 +147,19 @@ TEST_CASE("matmul with tiny cache blocks exercises every block boundary") {
 
 TEST_CASE("matmul under bf16 precision multiplies the bf16-rounded operands, summing in f32") {
     kt::CpuStateGuard guard;
+    if (!cpu::bf16_dot_supported())
+        MESSAGE("no AVX512_BF16 on this CPU: the vdpbf16ps kernel is NOT tested here (only the rounded-f32 path)");
     cpu::set_matmul_precision(cpu::MatmulPrecision::BF16);
     std::mt19937 rng(4321);
+    // Every ISA with the rounded-f32 path, and on AVX512_BF16 CPUs the vdpbf16ps kernel too.
+    std::vector<std::pair<cpu::Isa, bool>> paths;
     for (cpu::Isa isa : kt::available_isas()) {
+        paths.push_back({isa, false});
+        if (isa == cpu::Isa::Avx512 && cpu::bf16_dot_supported()) paths.push_back({isa, true});
+    }
+    for (auto [isa, dot] : paths) {
         cpu::set_isa(isa);
+        cpu::set_bf16_dot(dot);
         const cpu::gemm::Kernel k = cpu::gemm::active_kernel(1 << 20, DType::F32, cpu::gemm::Product::Matmul);
         CHECK(k.operands == (cpu::bf16_dot_active() ? cpu::gemm::Operands::Bf16Pairs : cpu::gemm::Operands::Bf16Rounded));
         CHECK(cpu::gemm::active_kernel(1 << 20, DType::F32, cpu::gemm::Product::Conv).operands == cpu::gemm::Operands::F32);

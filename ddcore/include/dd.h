@@ -69,8 +69,8 @@ typedef enum {
 
 /* Arithmetic of the network. On CUDA, bf16/f16 round the matrix-product and attention
    operands to 16 bits (F32 sums), as the upstream bf16 runner. The CPU computes in f32 or bf16
-   (the Linear layers' operands rounded to bf16, F32 sums: vdpbf16ps on CPUs with AVX512_BF16);
-   f16 on the CPU is DD_ERR_BACKEND. */
+   (the matrix products' operands rounded to bf16, F32 sums: vdpbf16ps on CPUs with
+   AVX512_BF16; convolutions and attention stay f32); f16 on the CPU is DD_ERR_BACKEND. */
 typedef enum {
     DD_PRECISION_AUTO = 0, /* f32 on the CPU, bf16 on CUDA */
     DD_PRECISION_F32 = 1,

@@ -10,8 +10,9 @@
 
 namespace dd::cpu {
 
-// "cpu:bf16" (precision BF16) runs the Linear layers' GEMMs on bf16 operands
-// (MatmulPrecision in kernels.h); everything else stays f32.
+// "cpu:bf16" (precision BF16) runs every matmul on bf16 operands (MatmulPrecision in
+// kernels.h): the Linear layers and the kernel = stride transposed convolutions, which are
+// matmuls. Convolutions, attention and the rest stay f32.
 class CpuBackend : public Backend {
 public:
     explicit CpuBackend(int threads, MatmulPrecision precision = MatmulPrecision::F32);

@@ -350,6 +350,7 @@ Kernel active_kernel(int64_t K, DType weights, Product product) {
     }
     if (product == Product::Matmul) {
         k.kc = k.kc_matmul;
+        // Matmul only: its B is always packed, and the bf16 tile has no b_offsets form.
         if (matmul_precision() == MatmulPrecision::BF16) {
             k.operands = Operands::Bf16Rounded;
 #if defined(DD_ARCH_X86)

@@ -95,8 +95,17 @@ void set_vnni(bool on) {
     g_vnni = on;
 }
 
-static const bool g_bf16_dot = bf16_dot_supported();
+// DD_BF16DOT=0 keeps bf16 precision on the f32 kernels (rounded operands), to compare the two.
+static bool g_bf16_dot = [] {
+    const char* env = std::getenv("DD_BF16DOT");
+    return bf16_dot_supported() && !(env && std::strcmp(env, "0") == 0);
+}();
+bool bf16_dot_enabled() { return g_bf16_dot; }
 bool bf16_dot_active() { return g_bf16_dot && g_isa == Isa::Avx512; }
+void set_bf16_dot(bool on) {
+    if (on && !bf16_dot_supported()) fail("AVX512_BF16 is not available on this CPU or build");
+    g_bf16_dot = on;
+}
 
 static thread_local MatmulPrecision g_matmul_precision = MatmulPrecision::F32;
 void set_matmul_precision(MatmulPrecision p) { g_matmul_precision = p; }

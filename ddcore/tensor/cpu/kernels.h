@@ -27,10 +27,14 @@ bool vnni_active();
 void set_vnni(bool on);           // tests, benchmarks; throws dd::Error for on without support
 // The int8 GEMM micro-kernel matmul runs now: "avx512-vnni", "avx512bw", "avx2", "neon", "scalar".
 const char* int8_kernel_name();
-// AVX512_BF16 (vdpbf16ps), detected like VNNI: bf16_dot_supported() the CPU has it with the
-// Avx512 level; bf16_dot_active() also active_isa() is Avx512.
+// AVX512_BF16 (vdpbf16ps), detected and switched like VNNI: bf16_dot_supported() the CPU has
+// it with the Avx512 level; enabled unless env DD_BF16DOT=0 at start-up or set_bf16_dot(false)
+// (then bf16 precision runs the f32 kernels on rounded operands, to compare); active: enabled
+// and active_isa() is Avx512.
 bool bf16_dot_supported();
+bool bf16_dot_enabled();
 bool bf16_dot_active();
+void set_bf16_dot(bool on);       // tests, benchmarks; throws dd::Error for on without support
 
 void set_threads(int n);          // n <= 0: all cores
 int threads();
@@ -83,10 +87,11 @@ void matmul(int64_t M, int64_t N, int64_t K,
             float* y, int64_t ldy,
             const Epilogue* epi = nullptr);
 
-// Operand precision of matmul's blocked GEMM (>= 8 rows of x; weights f32, f16, bf16, or block
-// types on the dequantize path). BF16: x and W rounded to bfloat16 (nearest even), products
-// summed in f32, as CUDA's bf16 precision does. Where bf16_dot_active() the GEMM runs vdpbf16ps
-// on bf16 pairs; elsewhere the f32 kernels on rounded operands (the same numbers up to f32
+// Operand precision of matmul (any M; weights f32, f16, bf16, or block types on the dequantize
+// path: the int8 GEMM keeps its own 8-bit activations). BF16: x and W rounded to bfloat16
+// (nearest even), products summed in f32, as CUDA's bf16 precision does. Where
+// bf16_dot_active() the GEMM runs vdpbf16ps on bf16 pairs (which flushes subnormal operands and
+// results to zero); elsewhere the f32 kernels on rounded operands (the same numbers up to f32
 // rounding, at f32 speed). Set per calling thread; the "cpu:bf16" backend sets it for its compute.
 enum class MatmulPrecision { F32, BF16 };
 void set_matmul_precision(MatmulPrecision p);

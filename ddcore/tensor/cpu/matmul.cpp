@@ -109,7 +109,7 @@ void matmul(int64_t M, int64_t N, int64_t K, const float* x, int64_t ldx, const 
         qgemm::matmul(M, N, K, x, ldx, w, wtype, bias, y, ldy);
         return apply_rows(epi, M, N, y, ldy);
     }
-    // bf16 operands go through the GEMM at any M, so the rounding never depends on the shape.
+    // bf16 operands go through the GEMM at any M, so the precision does not depend on M.
     if (M < kFewRows && kern.operands == gemm::Operands::F32) {
         few_rows(kern, M, N, K, x, ldx, wsrc, bias, y, ldy);
         return apply_rows(epi, M, N, y, ldy);

@@ -1,7 +1,8 @@
 // AVX512_BF16 micro-kernel for matmul's bf16 precision. Same register tile as the AVX-512 f32
 // kernel (14 rows x 32 columns in 28 zmm accumulators), but the driver packs both operands as
 // bf16 pairs (Operands::Bf16Pairs): each step takes two k at once, and one vdpbf16ps adds two
-// products to each of 16 f32 lanes, twice the work of an f32 FMA.
+// products to each of 16 f32 lanes, twice the work of an f32 FMA. Matmul only: B is always
+// packed (t.b_offsets is never set for it).
 #include <immintrin.h>
 
 #include <cstring>
