@@ -25,6 +25,16 @@ static unsigned char pixels[T * V][H * W * 3];
 static float sparse[T * V][H * W];
 static dd_view views[T * V];
 
+/* Frees a model after checking which backend dd_model_get_info reports for it. */
+static void expect_backend_and_free(dd_model *m, const char *want) {
+    dd_model_info info;
+    memset(&info, 0, sizeof info);
+    info.struct_size = sizeof info;
+    EXPECT(dd_model_get_info(m, &info) == DD_OK);
+    EXPECT(strcmp(info.backend, want) == 0);
+    dd_model_free(m);
+}
+
 /* A ring of cameras looking outwards with a textured image and a few LiDAR pixels each. */
 static void make_clip(dd_clip *clip) {
     int s, i;
@@ -124,14 +134,8 @@ int main(int argc, char **argv) {
     EXPECT(strcmp(dd_last_error(), "dd_model_load: the cpu backend computes in f32 or bf16 (precision f16 needs CUDA)") == 0);
     mp.precision = DD_PRECISION_BF16;
     EXPECT(dd_model_load(model_path, &mp, &m) == DD_OK);
-    if (m) {
-        memset(&info, 0, sizeof info);
-        info.struct_size = sizeof info;
-        EXPECT(dd_model_get_info(m, &info) == DD_OK);
-        EXPECT(strcmp(info.backend, "cpu:bf16") == 0);
-        dd_model_free(m);
-        m = NULL;
-    }
+    if (m) expect_backend_and_free(m, "cpu:bf16");
+    m = NULL;
     mp = dd_model_default_params();
     mp.backend = (dd_backend)7;
     EXPECT(dd_model_load(model_path, &mp, &m) == DD_ERR_INVALID_ARGUMENT);
@@ -141,11 +145,7 @@ int main(int argc, char **argv) {
     /* Without a GPU (or a CUDA build) a clear DD_ERR_BACKEND; with one, a CUDA model. */
     status = dd_model_load(model_path, &mp, &m);
     if (status == DD_OK) {
-        memset(&info, 0, sizeof info);
-        info.struct_size = sizeof info;
-        EXPECT(dd_model_get_info(m, &info) == DD_OK);
-        EXPECT(strcmp(info.backend, "cuda:bf16") == 0);
-        dd_model_free(m);
+        expect_backend_and_free(m, "cuda:bf16");
         m = NULL;
     } else {
         EXPECT(status == DD_ERR_BACKEND);

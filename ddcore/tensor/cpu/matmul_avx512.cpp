@@ -4,37 +4,19 @@
 
 #include <utility>
 
-#include "matmul_kernel.h"
+#include "matmul_avx512_tile.h"
 
 namespace dd::cpu::gemm {
 namespace {
 
-constexpr int kMr = 14, kNr = 32;
+using avx512::kMr;
+using avx512::kNr;
 
 // Indirect: B rows through t.b_offsets; a template flag so the k loop has no branch.
 template <int Rows, bool Indirect>
 void tile_rows(const TileArgs& t) {
-    float* const c = t.c;
-    const int64_t ldc = t.ldc;
-    // The old C is added after the k loop, not loaded before it: C is usually not cached, and
-    // the prefetches issued here have the whole loop to bring it in.
-#pragma GCC unroll 14
-    for (int i = 0; i < Rows; ++i) {
-        __builtin_prefetch(c + i * ldc, 1);
-        __builtin_prefetch(c + i * ldc + kNr - 1, 1);
-    }
     __m512 lo[Rows], hi[Rows];
-    {
-        const bool init = !t.accumulate;
-        const __m512 col_lo = init && t.col_init ? _mm512_loadu_ps(t.col_init) : _mm512_setzero_ps();
-        const __m512 col_hi = init && t.col_init ? _mm512_loadu_ps(t.col_init + 16) : _mm512_setzero_ps();
-#pragma GCC unroll 14
-        for (int i = 0; i < Rows; ++i) {
-            const __m512 r = _mm512_set1_ps(init && t.row_init ? t.row_init[i] : 0.0f);
-            lo[i] = _mm512_add_ps(col_lo, r);
-            hi[i] = _mm512_add_ps(col_hi, r);
-        }
-    }
+    avx512::start_tile<Rows>(t, lo, hi);
     const float* a = t.a;
     const int64_t* off = t.b_offsets;
     for (int64_t k = 0; k < t.kc; ++k, a += Rows) {
@@ -47,18 +29,7 @@ void tile_rows(const TileArgs& t) {
             hi[i] = _mm512_fmadd_ps(ai, b_hi, hi[i]);
         }
     }
-    if (t.accumulate) {
-#pragma GCC unroll 14
-        for (int i = 0; i < Rows; ++i) {
-            lo[i] = _mm512_add_ps(lo[i], _mm512_loadu_ps(c + i * ldc));
-            hi[i] = _mm512_add_ps(hi[i], _mm512_loadu_ps(c + i * ldc + 16));
-        }
-    }
-#pragma GCC unroll 14
-    for (int i = 0; i < Rows; ++i) {
-        _mm512_storeu_ps(c + i * ldc, lo[i]);
-        _mm512_storeu_ps(c + i * ldc + 16, hi[i]);
-    }
+    avx512::finish_tile<Rows>(t, lo, hi);
 }
 
 template <int... R>

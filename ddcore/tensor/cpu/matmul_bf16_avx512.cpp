@@ -8,12 +8,13 @@
 #include <cstring>
 #include <utility>
 
-#include "matmul_kernel.h"
+#include "matmul_avx512_tile.h"
 
 namespace dd::cpu::gemm {
 namespace {
 
-constexpr int kMr = 14, kNr = 32;
+using avx512::kMr;
+using avx512::kNr;
 
 // The packed words are bf16 pairs kept in float storage; reinterpret the bits, no conversion.
 inline __m512bh as_pairs(__m512 v) {
@@ -25,25 +26,8 @@ inline __m512bh as_pairs(__m512 v) {
 
 template <int Rows>
 void tile_rows(const TileArgs& t) {
-    float* const c = t.c;
-    const int64_t ldc = t.ldc;
-#pragma GCC unroll 14
-    for (int i = 0; i < Rows; ++i) {
-        __builtin_prefetch(c + i * ldc, 1);
-        __builtin_prefetch(c + i * ldc + kNr - 1, 1);
-    }
     __m512 lo[Rows], hi[Rows];
-    {
-        const bool init = !t.accumulate;
-        const __m512 col_lo = init && t.col_init ? _mm512_loadu_ps(t.col_init) : _mm512_setzero_ps();
-        const __m512 col_hi = init && t.col_init ? _mm512_loadu_ps(t.col_init + 16) : _mm512_setzero_ps();
-#pragma GCC unroll 14
-        for (int i = 0; i < Rows; ++i) {
-            const __m512 r = _mm512_set1_ps(init && t.row_init ? t.row_init[i] : 0.0f);
-            lo[i] = _mm512_add_ps(col_lo, r);
-            hi[i] = _mm512_add_ps(col_hi, r);
-        }
-    }
+    avx512::start_tile<Rows>(t, lo, hi);
     const float* a = t.a;
     const float* b = t.b;
     const int64_t pairs = (t.kc + 1) / 2;  // an odd k block ends in a pair padded with zero
@@ -56,18 +40,7 @@ void tile_rows(const TileArgs& t) {
             hi[i] = _mm512_dpbf16_ps(hi[i], ai, b_hi);
         }
     }
-    if (t.accumulate) {
-#pragma GCC unroll 14
-        for (int i = 0; i < Rows; ++i) {
-            lo[i] = _mm512_add_ps(lo[i], _mm512_loadu_ps(c + i * ldc));
-            hi[i] = _mm512_add_ps(hi[i], _mm512_loadu_ps(c + i * ldc + 16));
-        }
-    }
-#pragma GCC unroll 14
-    for (int i = 0; i < Rows; ++i) {
-        _mm512_storeu_ps(c + i * ldc, lo[i]);
-        _mm512_storeu_ps(c + i * ldc + 16, hi[i]);
-    }
+    avx512::finish_tile<Rows>(t, lo, hi);
 }
 
 template <int... R>
