@@ -3,7 +3,10 @@
 // tensors (scale-aware relative error <= 1e-4).
 #include <doctest/doctest.h>
 
+#include <set>
+#include <sstream>
 #include <string>
+#include <vector>
 
 #include "test_util.h"
 
@@ -23,6 +26,35 @@ void check_fixture(const char* name, const char* expect_count) {
 TEST_CASE("drivingdepth-tiny: every intermediate, the ROE scale and the final outputs match upstream") { check_fixture("drivingdepth-tiny", "56"); }
 
 TEST_CASE("da3-nested-tiny: the official DA3 nested pipeline (camera decoder, metric scaling, LSQ, sky cap) matches") { check_fixture("da3-nested-tiny", "31"); }
+
+TEST_CASE("dd-parity --backend cpu:bf16: the network within 5e-2 of upstream, thresholded outputs flip at few pixels") {
+    std::string out;
+    const int status = ddtest::run_command(ddtest::tool("dd-parity") + " " + ddtest::data_dir() +
+                                               "/drivingdepth-tiny --backend cpu:bf16 --tol 5e-2 --threads 2", &out);
+    INFO(out);
+    CHECK(status == 1);  // the masks differ somewhere
+    CHECK(out.find("(backend cpu:bf16): 56 tensors compared") != std::string::npos);
+    // Rows: | name | shape | max abs err | rel err | P % | ok/FAIL |. Only the outputs that
+    // threshold the sky probability may fail, and only at a small fraction of their pixels.
+    const std::set<std::string> thresholded = {"nested.non_sky_mask", "roe.align_mask", "output.sky_mask",
+                                               "output.depth", "output.depth_conf"};
+    std::istringstream lines(out);
+    int rows = 0, failed = 0;
+    for (std::string line; std::getline(lines, line);) {
+        if (line.rfind("| ", 0) != 0 || line.rfind("| tensor", 0) == 0) continue;
+        std::vector<std::string> col;
+        std::istringstream cells(line.substr(2));
+        for (std::string c; std::getline(cells, c, '|');) col.push_back(c.substr(c.find_first_not_of(' ')));
+        REQUIRE(col.size() >= 6);
+        ++rows;
+        if (col[5].rfind("FAIL", 0) != 0) continue;
+        ++failed;
+        CHECK_MESSAGE(thresholded.count(col[0].substr(0, col[0].find(' '))) == 1, line);
+        CHECK_MESSAGE(std::stod(col[4]) < 1.0, line);  // percent of the elements
+    }
+    CHECK(rows == 56);
+    CHECK(failed >= 1);
+}
 
 TEST_CASE("dd-parity reports a missing fixture as an error") {
     std::string out;

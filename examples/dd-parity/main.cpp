@@ -40,7 +40,8 @@ void usage() {
               "                 [--verbose]\n"
               "Runs the network on FIXTURE_DIR/inputs.safetensors and compares with expected.safetensors.\n"
               "Without --gguf, FIXTURE_DIR/model.safetensors (+ config.json) is converted to F32 first.\n"
-              "Error measure per tensor: max|ours - expected| / max|expected| (scale-aware relative).");
+              "Error measure per tensor: max|ours - expected| / max|expected| (scale-aware relative), and the\n"
+              "share of elements off by more than the tolerance times max|expected| (for masks: pixels that flip).");
 }
 
 void copy_into(Tensor* t, const std::vector<float>& v, const char* what) {
@@ -49,7 +50,8 @@ void copy_into(Tensor* t, const std::vector<float>& v, const char* what) {
     std::memcpy(t->data, v.data(), v.size() * sizeof(float));
 }
 
-struct Row { std::string name; std::string shape; double abs_err, rel_err; bool ok; };
+// over: the fraction of elements off by more than the tolerance (for a mask, the pixels that flip).
+struct Row { std::string name; std::string shape; double abs_err, rel_err, over; bool ok; };
 
 int run(const Options& o) {
     const std::string dir = o.fixture;
@@ -107,7 +109,7 @@ int run(const Options& o) {
     std::vector<Row> rows;
     auto compare = [&](const std::string& name, const std::vector<float>& ours, double tol) {
         const std::vector<float> ref = expected->to_floats(name);
-        Row r{name, expected->get(name).shape_str(), 0, 0, false};
+        Row r{name, expected->get(name).shape_str(), 0, 0, 1, false};
         if (ref.size() != ours.size()) {
             r.rel_err = INFINITY;
         } else {
@@ -120,6 +122,9 @@ int run(const Options& o) {
             }
             r.abs_err = num;
             r.rel_err = finite ? num / den : INFINITY;
+            size_t over = 0;
+            for (size_t i = 0; i < ref.size(); ++i) over += !(std::fabs(double(ours[i]) - ref[i]) <= tol * den);
+            r.over = ref.empty() ? 0 : double(over) / double(ref.size());
         }
         r.ok = r.rel_err <= tol;
         rows.push_back(r);
@@ -201,11 +206,11 @@ int run(const Options& o) {
                     (long long)expected->to_floats("roe.index")[0], (long long)r.roe.n_valid);
     }
     int failed = 0;
-    std::printf("| tensor | shape | max abs err | rel err | |\n|---|---|---:|---:|---|\n");
+    std::printf("| tensor | shape | max abs err | rel err | elements over tol | |\n|---|---|---:|---:|---:|---|\n");
     for (const Row& r : rows) {
         failed += !r.ok;
-        std::printf("| %s | %s | %.3g | %.3g | %s |\n", r.name.c_str(), r.shape.c_str(), r.abs_err, r.rel_err,
-                        r.ok ? "ok" : "FAIL");
+        std::printf("| %s | %s | %.3g | %.3g | %.3g %% | %s |\n", r.name.c_str(), r.shape.c_str(), r.abs_err, r.rel_err,
+                    100 * r.over, r.ok ? "ok" : "FAIL");
     }
     std::printf("\n%s (backend %s): %zu tensors compared, %d over tolerance %.1g; activation arena %.1f MB (%.1f MB without reuse)\n",
                 dir.c_str(), backend->name().c_str(), rows.size(), failed, o.tol, backend->peak_bytes() / 1e6, backend->naive_bytes() / 1e6);
