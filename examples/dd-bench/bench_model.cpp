@@ -192,8 +192,10 @@ int bench_model(const std::vector<std::string>& args) {
         std::printf("\nconv2d GFLOP are counted as direct convolution; the CPU runs 3x3 stride-1 ones with >= 64 input\n"
                     "channels by Winograd F(2x2,3x3), 2.25x fewer multiplies (DD_CONV=gemm turns it off)\n");
     if (backend->name() == "cpu:bf16")
-        std::printf("cpu:bf16: the linear layers multiply bf16-rounded operands %s\n",
-                    bf16_dot ? "with vdpbf16ps (AVX512_BF16)" : "on the f32 kernels (no AVX512_BF16 here: f32 speed)");
+        std::printf("cpu:bf16: the matmuls multiply bf16-rounded operands %s\n",
+                    bf16_dot                      ? "with vdpbf16ps (AVX512_BF16)"
+                    : cpu::bf16_dot_supported() ? "on the f32 kernels (DD_BF16DOT=0 or not the avx512 path: f32 speed)"
+                                                  : "on the f32 kernels (no AVX512_BF16 here: f32 speed)");
     if (runs > 1) std::printf("\nprofiled run %.3f s (per-node timing on; the tables above are from it)", profiled);
     std::printf("\nwall %.3f s (load %.2f s), %.0f GFLOP, %.1f GFLOP/s; planner peak %.2f GB (%.2f GB without reuse); "
                 "peak RSS %.2f GB\n",
@@ -201,8 +203,7 @@ int bench_model(const std::vector<std::string>& args) {
                 backend->naive_bytes() / 1e9, peak_rss_gb());
     if (peak > 0)
         std::printf("nominal peak %.1f GFLOP/s (%s); the whole run reached %s of it\n", peak * 1e-9,
-                    on_cpu ? strfmt("%d threads x %.1f, %s %s at %.0f MHz", cpu::threads(),
-                                    cpu::peak_gflops_per_core(cpu::active_isa()) * (bf16_dot ? 2 : 1),
+                    on_cpu ? strfmt("%d threads x %.1f, %s %s at %.0f MHz", cpu::threads(), peak * 1e-9 / cpu::threads(),
                                     cpu::isa_name(cpu::active_isa()), bf16_dot ? "bf16 dot" : "f32 FMA",
                                     cpu::nominal_mhz()).c_str()
                            : "SMs x clock x the datasheet rate per SM",
