@@ -284,10 +284,9 @@ TEST_CASE("the cpu:bf16 backend runs linear layers on bf16-rounded operands, onl
     CHECK(cpu::matmul_precision() == cpu::MatmulPrecision::F32);  // restored on this thread
     std::vector<float> out(size_t(y->nelements()));
     be->read(y, out.data());
-    const auto r16 = [](double v) { return double(bf16_to_fp32(fp32_to_bf16(float(v)))); };
     auto ref = ref4(y->ne, [&](int64_t n, int64_t m, int64_t, int64_t) {
         double acc = 0;
-        for (int k = 0; k < 40; ++k) acc += r16(el(x, k, m)) * r16(el(w, k, n));
+        for (int k = 0; k < 40; ++k) acc += double(bf16_round(float(el(x, k, m)))) * bf16_round(float(el(w, k, n)));
         return acc;
     });
     CHECK(max_rel_error(out, ref) < 1e-6);

@@ -30,8 +30,6 @@ struct Shape {
 
 constexpr float kSentinel = -12345.0f;
 
-float bf16_rounded(float v) { return bf16_to_fp32(fp32_to_bf16(v)); }
-
 // Runs one matmul and checks it. Returns the output (with sentinels in the ldy padding).
 // bf16: the reference multiplies x and W rounded to bfloat16 (matmul's bf16 precision).
 std::vector<float> run_and_check(std::mt19937& rng, const Shape& s, DType type, double tol,
@@ -52,7 +50,7 @@ std::vector<float> run_and_check(std::mt19937& rng, const Shape& s, DType type, 
             double acc = s.bias ? bias[size_t(n)] : 0.0, mag = std::fabs(acc);
             for (int64_t k = 0; k < s.K; ++k) {
                 const float xv = x[size_t(m * ldx + k)], wv = w.values[size_t(n * s.K + k)];
-                const double p = bf16 ? double(bf16_rounded(xv)) * bf16_rounded(wv) : double(xv) * wv;
+                const double p = bf16 ? double(bf16_round(xv)) * bf16_round(wv) : double(xv) * wv;
                 acc += p;
                 mag += std::fabs(p);
             }

@@ -26,6 +26,8 @@ inline float bf16_to_fp32(uint16_t h) {
     std::memcpy(&f, &u, sizeof f);
     return f;
 }
+// f rounded to the nearest bfloat16, as a float.
+inline float bf16_round(float f) { return bf16_to_fp32(fp32_to_bf16(f)); }
 
 constexpr int QK4_0 = 32, QK4_1 = 32, QK5_0 = 32, QK5_1 = 32, QK8_0 = 32;
 

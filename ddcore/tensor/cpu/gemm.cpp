@@ -60,13 +60,11 @@ Workspace workspace(const Kernel& k, int threads) {
 
 namespace {
 
-float bf16_rounded(float x) { return bf16_to_fp32(fp32_to_bf16(x)); }
-
 // The packed panel (kc x width floats) as `ops` wants it; see Operands. Pairs are written in
 // place: word (p, i) lands at p * width + i, which no later pair reads (they read rows >= 2p).
 void finish_operands(Operands ops, float* dst, int width, int64_t kc) {
     if (ops == Operands::Bf16Rounded) {
-        for (int64_t e = 0; e < kc * width; ++e) dst[e] = bf16_rounded(dst[e]);
+        for (int64_t e = 0; e < kc * width; ++e) dst[e] = bf16_round(dst[e]);
         return;
     }
     for (int64_t p = 0; p < (kc + 1) / 2; ++p) {
