@@ -6,6 +6,7 @@
 #include <cstring>
 
 #include "pipeline/file_util.h"
+#include "pipeline/image_prescan.h"
 #include "tensor/error.h"
 
 // The one translation unit with stb_image's implementation (static: no clash with other users).
@@ -38,44 +39,6 @@ int checked_len(size_t size, const std::string& name) {
     return int(size);
 }
 
-// stb_image decodes a cut-off JPEG without complaint (the missing scan reads as grey), so check
-// that an end-of-image marker follows the last start-of-scan. Inside entropy-coded data 0xFF is
-// always followed by 0x00 or a restart marker, so the last FF DA is the last scan header.
-bool jpeg_truncated(const uint8_t* d, size_t n) {
-    if (n < 4 || d[0] != 0xFF || d[1] != 0xD8) return false;  // not a JPEG
-    size_t last_sos = 0;
-    for (size_t i = 2; i + 1 < n; ++i)
-        if (d[i] == 0xFF && d[i + 1] == 0xDA) last_sos = i;
-    if (last_sos == 0) return false;  // no scan at all: stb reports it
-    for (size_t i = last_sos + 2; i + 1 < n; ++i)
-        if (d[i] == 0xFF && d[i + 1] == 0xD9) return false;
-    return true;
-}
-
-bool is_png(const uint8_t* d, size_t n) {
-    static const uint8_t sig[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
-    return n >= 8 && std::memcmp(d, sig, 8) == 0;
-}
-
-// stb trusts a PNG chunk's length field and grows its buffer to it (up to 2 GB) before it finds
-// the bytes missing, so walk the chunks first: each must fit in what is left of the file. Returns
-// "" for a well-formed chunk list (or not a PNG), else what is wrong.
-std::string png_chunk_fault(const uint8_t* d, size_t n) {
-    if (!is_png(d, n)) return "";
-    size_t pos = 8;
-    while (pos < n) {
-        if (n - pos < 8) return strfmt("truncated PNG: %zu stray bytes at offset %zu", n - pos, pos);
-        const uint32_t len = uint32_t(d[pos]) << 24 | uint32_t(d[pos + 1]) << 16 | uint32_t(d[pos + 2]) << 8 | d[pos + 3];
-        const size_t left = n - pos - 8;  // after the length and type fields; data and CRC follow
-        if (uint64_t(len) + 4 > left)
-            return strfmt("truncated PNG: the chunk at offset %zu claims %u bytes and a CRC, %zu remain", pos, len, left);
-        const bool iend = std::memcmp(d + pos + 4, "IEND", 4) == 0;
-        pos += 12 + size_t(len);
-        if (iend) return "";
-    }
-    return "truncated PNG: no IEND chunk";
-}
-
 // A header may claim any size up to stb's 2^24 per side, and stb allocates the whole image
 // before it finds the pixel data missing: refuse what no camera makes (a 16k x 4k panorama
 // still fits) before decoding.
@@ -91,10 +54,11 @@ void check_dimensions(int w, int h, const std::string& name) {
 
 Image8 decode_image_rgb8(const uint8_t* data, size_t size, const std::string& name) {
     if (size == 0) fail("%s: empty file, expected a JPEG or PNG image", name.c_str());
-    if (jpeg_truncated(data, size)) fail("%s: truncated JPEG (no end-of-image marker after the last scan)", name.c_str());
+    const std::string jpeg_problem = jpeg_fault(data, size);
+    if (!jpeg_problem.empty()) fail("%s: %s", name.c_str(), jpeg_problem.c_str());
     const int len = checked_len(size, name);
-    const std::string png_fault = png_chunk_fault(data, size);
-    if (!png_fault.empty()) fail("%s: not a readable JPEG or PNG image (%s)", name.c_str(), png_fault.c_str());
+    const std::string png_problem = png_fault(data, size);
+    if (!png_problem.empty()) fail("%s: not a readable JPEG or PNG image (%s)", name.c_str(), png_problem.c_str());
     int w = 0, h = 0, comp = 0;
     if (stbi_info_from_memory(data, len, &w, &h, &comp)) check_dimensions(w, h, name);  // else stbi_load says why
     unsigned char* px = stbi_load_from_memory(data, len, &w, &h, &comp, 3);
@@ -115,8 +79,8 @@ Image8 load_image_rgb8(const std::string& path) {
 Image16 decode_png_gray16(const uint8_t* data, size_t size, const std::string& name) {
     if (!is_png(data, size)) fail("%s: not a PNG file", name.c_str());
     const int len = checked_len(size, name);
-    const std::string png_fault = png_chunk_fault(data, size);
-    if (!png_fault.empty()) fail("%s: not a readable PNG image (%s)", name.c_str(), png_fault.c_str());
+    const std::string png_problem = png_fault(data, size);
+    if (!png_problem.empty()) fail("%s: not a readable PNG image (%s)", name.c_str(), png_problem.c_str());
     int w = 0, h = 0, comp = 0;
     if (!stbi_info_from_memory(data, len, &w, &h, &comp))
         fail("%s: not a readable PNG image (%s)", name.c_str(), stbi_failure_reason());

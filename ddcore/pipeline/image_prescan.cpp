@@ -1,0 +1,151 @@
+#include "pipeline/image_prescan.h"
+
+#include <algorithm>
+#include <cstring>
+
+#include "tensor/error.h"
+
+namespace dd {
+
+namespace {
+
+// Bytes as stb's reader returns them: 0 past the end.
+struct Bytes {
+    const uint8_t* d;
+    size_t n;
+    unsigned at(size_t i) const { return i < n ? d[i] : 0u; }
+    unsigned be16(size_t i) const { return at(i) << 8 | at(i + 1); }
+};
+
+// What the segments so far have set up for the scans that follow.
+struct JpegState {
+    unsigned dc_tables = 0, ac_tables = 0;  // bit t set: Huffman table t of that class is defined
+    bool progressive = false;
+    bool scanned = false;                   // a scan header has been seen
+};
+
+// DHT at `at` (its marker), tables read on while the length field says bytes remain, as stb
+// does (it reads a table's symbols before it checks the length).
+std::string huffman_fault(const Bytes& b, size_t at, JpegState& st) {
+    long left = long(b.be16(at + 2)) - 2;
+    for (size_t p = at + 4; left > 0;) {
+        const unsigned cls = b.at(p) >> 4, id = b.at(p) & 15;
+        if (cls > 1 || id > 3) return "";  // stb refuses the table
+        unsigned codes = 0;
+        for (int i = 0; i < 16; ++i) codes += b.at(p + 1 + i);
+        if (codes > 256)
+            return strfmt("corrupt JPEG (the Huffman table at offset %zu defines %u codes; a table holds at most 256)",
+                          p, codes);
+        for (unsigned i = 0; cls == 0 && i < codes; ++i)
+            if (b.at(p + 17 + i) > 15)
+                return strfmt("corrupt JPEG (DC Huffman table %u at offset %zu holds the symbol %u; DC symbols are at most 15)",
+                              id, p, b.at(p + 17 + i));
+        (cls == 0 ? st.dc_tables : st.ac_tables) |= 1u << id;
+        p += 17 + codes;
+        left -= 17 + long(codes);
+    }
+    return "";
+}
+
+// SOF0/1/2 at `at`: precision, height, width, component count, then (id, H << 4 | V, table).
+std::string frame_fault(const Bytes& b, size_t at) {
+    const unsigned count = b.at(at + 9);
+    unsigned h_max = 1, v_max = 1;
+    for (unsigned c = 0; c < count; ++c) {
+        const unsigned hv = b.at(at + 11 + 3 * c), h = hv >> 4, v = hv & 15;
+        if (h < 1 || h > 4 || v < 1 || v > 4) return "";  // stb refuses the frame
+        h_max = std::max(h_max, h);
+        v_max = std::max(v_max, v);
+    }
+    for (unsigned c = 0; c < count; ++c) {
+        const unsigned hv = b.at(at + 11 + 3 * c), h = hv >> 4, v = hv & 15;
+        if (h_max % h != 0 || v_max % v != 0)
+            return strfmt("corrupt JPEG (component %u of the frame at offset %zu is sampled %u x %u, which does not "
+                          "divide the largest sampling %u x %u)",
+                          c, at, h, v, h_max, v_max);
+    }
+    return "";
+}
+
+// SOS at `at`: component count, (id, DC << 4 | AC table) each, then Ss, Se, Ah << 4 | Al. A
+// baseline scan decodes with both tables; a progressive DC scan only the DC table (and its
+// refinements none), a progressive AC scan only the AC table.
+std::string scan_fault(const Bytes& b, size_t at, const JpegState& st) {
+    const unsigned count = b.at(at + 4);
+    const size_t tail = at + 5 + 2 * size_t(count);
+    const bool dc_scan = b.at(tail) == 0, first_pass = (b.at(tail + 2) >> 4) == 0;
+    const bool uses_dc = !st.progressive || (dc_scan && first_pass);
+    const bool uses_ac = !st.progressive || !dc_scan;
+    for (unsigned c = 0; c < count; ++c) {
+        const unsigned dc = b.at(at + 6 + 2 * c) >> 4, ac = b.at(at + 6 + 2 * c) & 15;
+        if (dc > 3 || ac > 3) return "";  // stb refuses the scan
+        if (uses_dc && !(st.dc_tables >> dc & 1u))
+            return strfmt("corrupt JPEG (the scan at offset %zu uses DC Huffman table %u, which no DHT segment before it defines)",
+                          at, dc);
+        if (uses_ac && !(st.ac_tables >> ac & 1u))
+            return strfmt("corrupt JPEG (the scan at offset %zu uses AC Huffman table %u, which no DHT segment before it defines)",
+                          at, ac);
+    }
+    return "";
+}
+
+} // namespace
+
+bool is_png(const uint8_t* d, size_t n) {
+    static const uint8_t sig[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
+    return n >= 8 && std::memcmp(d, sig, 8) == 0;
+}
+
+// Segments are skipped by their length fields; between them (entropy-coded data) a 0xFF is
+// followed by 0x00 or a restart marker, so any other FF xx starts the next segment.
+std::string jpeg_fault(const uint8_t* d, size_t n) {
+    if (n < 2 || d[0] != 0xFF || d[1] != 0xD8) return "";
+    const Bytes b{d, n};
+    JpegState st;
+    for (size_t pos = 2; pos + 1 < n;) {
+        const unsigned m = d[pos + 1];
+        if (d[pos] != 0xFF || m == 0xFF) {  // scan data, or a fill byte before a marker
+            ++pos;
+            continue;
+        }
+        if (m == 0x00 || m == 0x01 || (m >= 0xD0 && m <= 0xD8)) {  // stuffed zero, TEM, RSTn, SOI
+            pos += 2;
+            continue;
+        }
+        if (m == 0xD9) return "";  // end of image: stb reads no further
+        const unsigned len = b.be16(pos + 2);
+        if (len < 2) return strfmt("corrupt JPEG (the segment at offset %zu has the length %u)", pos, len);
+        std::string fault;
+        if (m == 0xC4) {
+            fault = huffman_fault(b, pos, st);
+        } else if (m == 0xC0 || m == 0xC1 || m == 0xC2) {
+            st.progressive = m == 0xC2;
+            fault = frame_fault(b, pos);
+        } else if (m == 0xDA) {
+            fault = scan_fault(b, pos, st);
+            st.scanned = true;
+        }
+        if (!fault.empty()) return fault;
+        pos += 2 + size_t(len);
+    }
+    // A file without any scan is left to stb, which says what it lacks.
+    return st.scanned ? "truncated JPEG (no end-of-image marker after the last scan)" : "";
+}
+
+std::string png_fault(const uint8_t* d, size_t n) {
+    if (!is_png(d, n)) return "";
+    size_t pos = 8;
+    while (pos < n) {
+        if (n - pos < 8) return strfmt("truncated PNG: %zu stray bytes at offset %zu", n - pos, pos);
+        const uint32_t len = uint32_t(d[pos]) << 24 | uint32_t(d[pos + 1]) << 16 | uint32_t(d[pos + 2]) << 8 | d[pos + 3];
+        const size_t left = n - pos - 8;  // after the length and type fields; data and CRC follow
+        if (uint64_t(len) + 4 > left)
+            return strfmt("truncated PNG: the chunk at offset %zu claims %u bytes and a CRC, %zu remain", pos, len, left);
+        const bool iend = std::memcmp(d + pos + 4, "IEND", 4) == 0;
+        pos += 12 + size_t(len);
+        if (iend) return "";
+    }
+    return "truncated PNG: no IEND chunk";
+}
+
+} // namespace dd

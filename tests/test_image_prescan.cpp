@@ -1,0 +1,158 @@
+// The JPEG checks that run before stb_image (pipeline/image_prescan.h): hand-built files with
+// one defect each get their exact message; real baseline and progressive JPEGs pass and decode.
+#include <doctest/doctest.h>
+
+#include <string>
+#include <vector>
+
+#include "pipeline/image_io.h"
+#include "pipeline/image_prescan.h"
+#include "test_util.h"
+
+using namespace dd;
+
+namespace {
+
+// A JPEG put together segment by segment; `offset()` is where the next segment will start.
+struct JpegBytes {
+    std::vector<uint8_t> bytes;
+    JpegBytes() { raw({0xFF, 0xD8}); }
+    size_t offset() const { return bytes.size(); }
+    JpegBytes& segment(uint8_t marker, const std::vector<uint8_t>& body) {
+        const size_t len = body.size() + 2;
+        bytes.insert(bytes.end(), {0xFF, marker, uint8_t(len >> 8), uint8_t(len & 0xFF)});
+        bytes.insert(bytes.end(), body.begin(), body.end());
+        return *this;
+    }
+    JpegBytes& raw(const std::vector<uint8_t>& b) {
+        bytes.insert(bytes.end(), b.begin(), b.end());
+        return *this;
+    }
+    JpegBytes& end() { return raw({0xFF, 0xD9}); }
+    std::string fault() const { return jpeg_fault(bytes.data(), bytes.size()); }
+};
+
+// One Huffman table: class/id byte, 16 code counts, the symbols.
+std::vector<uint8_t> table(uint8_t class_id, const std::vector<uint8_t>& counts, const std::vector<uint8_t>& symbols) {
+    std::vector<uint8_t> t = {class_id};
+    for (size_t i = 0; i < 16; ++i) t.push_back(i < counts.size() ? counts[i] : 0);
+    t.insert(t.end(), symbols.begin(), symbols.end());
+    return t;
+}
+
+// A 16 x 16 frame of components (id, H << 4 | V, quant table 0).
+std::vector<uint8_t> frame(const std::vector<uint8_t>& sampling) {
+    std::vector<uint8_t> f = {8, 0, 16, 0, 16, uint8_t(sampling.size())};
+    for (size_t c = 0; c < sampling.size(); ++c) f.insert(f.end(), {uint8_t(c + 1), sampling[c], 0});
+    return f;
+}
+
+// A scan of components 1.. with (DC << 4 | AC) tables each, spectral range ss..se, Ah << 4 | Al.
+std::vector<uint8_t> scan(const std::vector<uint8_t>& tables, uint8_t ss, uint8_t se, uint8_t ah_al) {
+    std::vector<uint8_t> s = {uint8_t(tables.size())};
+    for (size_t c = 0; c < tables.size(); ++c) s.insert(s.end(), {uint8_t(c + 1), tables[c]});
+    s.insert(s.end(), {ss, se, ah_al});
+    return s;
+}
+
+const std::vector<uint8_t> kDc0 = table(0x00, {1}, {0}), kAc0 = table(0x10, {1}, {0});
+
+} // namespace
+
+TEST_CASE("jpeg_fault: a Huffman table with more than 256 codes") {
+    std::vector<uint8_t> counts(16, 0);
+    counts[14] = 100, counts[15] = 200;
+    JpegBytes j;
+    j.segment(0xC4, table(0x02, counts, std::vector<uint8_t>(300, 0))).end();
+    CHECK(j.fault() == "corrupt JPEG (the Huffman table at offset 6 defines 300 codes; a table holds at most 256)");
+
+    // What the fuzzer found (fill byte before the DHT marker, 1288 codes claimed): stb 2.27
+    // wrote past its 257-entry size list. Refused with the file's name, before stb sees it.
+    const std::string path = ddtest::data_dir() + "/images/huffman_overflow.jpg";
+    CHECK_THROWS_WITH(load_image_rgb8(path),
+                      (path + ": corrupt JPEG (the Huffman table at offset 7 defines 1288 codes; a table holds at most 256)").c_str());
+}
+
+TEST_CASE("jpeg_fault: a DC symbol above 15") {
+    JpegBytes j;
+    j.segment(0xC4, kAc0).segment(0xC4, table(0x01, {0, 2}, {3, 16})).end();
+    CHECK(j.fault() == "corrupt JPEG (DC Huffman table 1 at offset 28 holds the symbol 16; DC symbols are at most 15)");
+    // The same symbol in an AC table is a run/size byte, which may be anything.
+    JpegBytes ok;
+    ok.segment(0xC4, table(0x11, {0, 2}, {3, 16})).end();
+    CHECK(ok.fault() == "");
+}
+
+TEST_CASE("jpeg_fault: sampling factors that do not divide the largest ones") {
+    JpegBytes j;
+    j.segment(0xC0, frame({0x31, 0x21, 0x11})).end();
+    CHECK(j.fault() ==
+          "corrupt JPEG (component 1 of the frame at offset 2 is sampled 2 x 1, which does not divide the largest "
+          "sampling 3 x 1)");
+    JpegBytes ok;
+    ok.segment(0xC2, frame({0x22, 0x11, 0x12})).end();  // 2 x 2, 1 x 1, 1 x 2: all divide
+    CHECK(ok.fault() == "");
+}
+
+TEST_CASE("jpeg_fault: a scan that uses an undefined Huffman table") {
+    JpegBytes j;
+    j.segment(0xC4, kDc0).segment(0xC4, kAc0).segment(0xC0, frame({0x11, 0x11}));
+    const size_t at = j.offset();
+    j.segment(0xDA, scan({0x00, 0x01}, 0, 63, 0)).end();
+    CHECK(j.fault() == "corrupt JPEG (the scan at offset " + std::to_string(at) +
+                           " uses AC Huffman table 1, which no DHT segment before it defines)");
+
+    // A table defined only after the scan does not count.
+    JpegBytes late;
+    late.segment(0xC4, kAc0).segment(0xC0, frame({0x11}));
+    const size_t late_at = late.offset();
+    late.segment(0xDA, scan({0x00}, 0, 63, 0)).segment(0xC4, kDc0).end();
+    CHECK(late.fault() == "corrupt JPEG (the scan at offset " + std::to_string(late_at) +
+                              " uses DC Huffman table 0, which no DHT segment before it defines)");
+}
+
+TEST_CASE("jpeg_fault: progressive scans need only the tables they decode with") {
+    // DC refinement (Ah 1): no table; first AC pass: the AC table only; first DC pass: DC only.
+    JpegBytes j;
+    j.segment(0xC2, frame({0x11}));
+    j.segment(0xDA, scan({0x33}, 0, 0, 0x10)).raw({0x12, 0xFF, 0x00, 0x34});
+    j.segment(0xC4, table(0x13, {1}, {0})).segment(0xDA, scan({0x03}, 1, 63, 0)).raw({0x56});
+    CHECK(j.fault() == "truncated JPEG (no end-of-image marker after the last scan)");
+    j.end();
+    CHECK(j.fault() == "");
+    JpegBytes dc;
+    dc.segment(0xC2, frame({0x11})).segment(0xDA, scan({0x00}, 0, 0, 0)).end();
+    CHECK(dc.fault() == "corrupt JPEG (the scan at offset 15 uses DC Huffman table 0, which no DHT segment before it defines)");
+}
+
+TEST_CASE("jpeg_fault: segment walk") {
+    JpegBytes short_len;
+    short_len.raw({0xFF, 0xE0, 0x00, 0x01}).end();
+    CHECK(short_len.fault() == "corrupt JPEG (the segment at offset 2 has the length 1)");
+    // Segments are skipped by length: a scan header inside an APP1 payload (a thumbnail) is not a
+    // scan, so no end-of-image marker is required after it.
+    JpegBytes app;
+    app.segment(0xE1, {0xFF, 0xDA, 0x00, 0x02, 0x00});
+    CHECK(app.fault() == "");
+    // Restart markers and stuffed zeros inside scan data are not segments.
+    JpegBytes rst;
+    rst.segment(0xC4, kDc0).segment(0xC4, kAc0).segment(0xC0, frame({0x11}));
+    rst.segment(0xDA, scan({0x00}, 0, 63, 0)).raw({0x01, 0xFF, 0x00, 0xFF, 0xD0, 0xFF, 0xFF, 0xD1, 0x02}).end();
+    CHECK(rst.fault() == "");
+    const uint8_t not_jpeg[] = {0x89, 'P', 'N', 'G'};
+    CHECK(jpeg_fault(not_jpeg, sizeof not_jpeg) == "");
+}
+
+TEST_CASE("load_image_rgb8: baseline and progressive JPEGs from another encoder pass the checks") {
+    // Pillow 13 (libjpeg-turbo): 24 x 16 baseline 4:2:2, progressive 4:2:0 (with DC and AC refinement
+    // scans) and progressive greyscale (tests/data/images/README.md).
+    for (const char* name : {"baseline_422.jpg", "progressive_420.jpg", "progressive_grey.jpg"}) {
+        CAPTURE(name);
+        const std::string path = ddtest::data_dir() + "/images/" + name;
+        const std::vector<uint8_t> bytes = ddtest::read_bytes(path);
+        CHECK(jpeg_fault(bytes.data(), bytes.size()) == "");
+        const Image8 im = load_image_rgb8(path);
+        CHECK(im.width == 24);
+        CHECK(im.height == 16);
+    }
+}
