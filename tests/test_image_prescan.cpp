@@ -65,6 +65,9 @@ TEST_CASE("jpeg_fault: a Huffman table with more than 256 codes") {
     JpegBytes j;
     j.segment(0xC4, table(0x02, counts, std::vector<uint8_t>(300, 0))).end();
     CHECK(j.fault() == "corrupt JPEG (the Huffman table at offset 6 defines 300 codes; a table holds at most 256)");
+    // stb also reads a file whose start-of-image marker has fill bytes before it.
+    j.bytes.insert(j.bytes.begin(), 3, 0xFF);
+    CHECK(j.fault() == "corrupt JPEG (the Huffman table at offset 9 defines 300 codes; a table holds at most 256)");
 
     // What the fuzzer found (fill byte before the DHT marker, 1288 codes claimed): stb 2.27
     // wrote past its 257-entry size list. Refused with the file's name, before stb sees it.

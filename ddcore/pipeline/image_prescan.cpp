@@ -99,10 +99,14 @@ bool is_png(const uint8_t* d, size_t n) {
 // Segments are skipped by their length fields; between them (entropy-coded data) a 0xFF is
 // followed by 0x00 or a restart marker, so any other FF xx starts the next segment.
 std::string jpeg_fault(const uint8_t* d, size_t n) {
-    if (n < 2 || d[0] != 0xFF || d[1] != 0xD8) return "";
+    // stb takes fill bytes before the start-of-image marker too.
+    if (n < 2) return "";
+    size_t pos = 1;
+    while (pos < n && d[0] == 0xFF && d[pos] == 0xFF) ++pos;
+    if (d[0] != 0xFF || pos >= n || d[pos] != 0xD8) return "";
     const Bytes b{d, n};
     JpegState st;
-    for (size_t pos = 2; pos + 1 < n;) {
+    for (++pos; pos + 1 < n;) {
         const unsigned m = d[pos + 1];
         if (d[pos] != 0xFF || m == 0xFF) {  // scan data, or a fill byte before a marker
             ++pos;
