@@ -74,6 +74,10 @@ TEST_CASE("jpeg_fault: a Huffman table with more than 256 codes") {
     const std::string path = ddtest::data_dir() + "/images/huffman_overflow.jpg";
     CHECK_THROWS_WITH(load_image_rgb8(path),
                       (path + ": corrupt JPEG (the Huffman table at offset 7 defines 1288 codes; a table holds at most 256)").c_str());
+    // Its next find: 73 fill bytes before the start-of-image marker, then a 404-code AC table.
+    const std::string filled = ddtest::data_dir() + "/images/fill_before_soi.jpg";
+    CHECK_THROWS_WITH(load_image_rgb8(filled),
+                      (filled + ": corrupt JPEG (the Huffman table at offset 287 defines 404 codes; a table holds at most 256)").c_str());
 }
 
 TEST_CASE("jpeg_fault: a DC symbol above 15") {

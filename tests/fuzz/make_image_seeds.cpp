@@ -1,6 +1,6 @@
 // Writes a small seed corpus for fuzz_image (first byte = the reader, as fuzz_image.cpp
 // dispatches): 8-bit RGB and 16-bit grey PNGs from our writers, compressed and stored, and the
-// JPEGs of tests/data/images (baseline, progressive, and one the fuzzer found; scripts/fuzz.sh
+// JPEGs of tests/data/images (baseline, progressive, and two the fuzzer found; scripts/fuzz.sh
 // runs from the repository root).
 #include <cstdint>
 #include <cstdio>
@@ -34,7 +34,8 @@ int main(int argc, char** argv) {
     std::ifstream f(tmp, std::ios::binary);
     put(d + "rgb.png", 0, std::vector<uint8_t>(std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>()));
     std::remove(tmp.c_str());
-    for (const char* name : {"baseline_422", "progressive_420", "progressive_grey", "huffman_overflow"}) {
+    for (const char* name : {"baseline_422", "progressive_420", "progressive_grey", "huffman_overflow",
+                             "fill_before_soi"}) {
         const std::string src = std::string("tests/data/images/") + name + ".jpg";
         std::ifstream jpg(src, std::ios::binary);
         if (!jpg) {
