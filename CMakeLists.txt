@@ -83,6 +83,11 @@ foreach(src ${DD_CORE_BUILD_SOURCES})
   endif()
 endforeach()
 
+# stb_image 2.27 (compiled into image_io.cpp) sums a hostile JPEG's DC differences in int
+# without the overflow checks of later releases: -fwrapv makes that wrap-around defined (what
+# the hardware does), so the optimiser may not assume it away. scripts/fuzz.sh does the same.
+set_property(SOURCE ${CMAKE_SOURCE_DIR}/ddcore/pipeline/image_io.cpp APPEND PROPERTY COMPILE_OPTIONS -fwrapv)
+
 # Compiled once; linked into the static library (tools, tests) and the shared library (C API
 # users). Everything is hidden except what dd.h marks DD_API, and the shared library's version
 # script exports nothing but dd_* on top of that.

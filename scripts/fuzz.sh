@@ -43,8 +43,12 @@ flags=(-std=c++17 -g -O1 -Iddcore -Itests -Wall -Wextra -Wno-unknown-pragmas)  #
 sanitize=(-fsanitize=address,undefined -fno-sanitize-recover=undefined)
 # stb_image (compiled into image_io.cpp) calls memcpy(NULL, p, 0) for a PNG with an empty IDAT
 # chunk: undefined by the letter of the C standard, harmless in every libc. The targets that
-# decode images leave that one check out so the fuzzer can get past it.
-lidar_flags=(-fno-sanitize=nonnull-attribute) image_flags=("${lidar_flags[@]}") clip_flags=("${lidar_flags[@]}")
+# decode images leave that check out so the fuzzer can get past it.
+# It also sums a hostile JPEG's DC differences in int unchecked (fixed in stb 2.28); like
+# CMakeLists.txt, these targets build with -fwrapv, which defines that overflow as wrap-around,
+# and so leave out the signed-overflow check.
+lidar_flags=(-fno-sanitize=nonnull-attribute -fwrapv -fno-sanitize=signed-integer-overflow)
+image_flags=("${lidar_flags[@]}") clip_flags=("${lidar_flags[@]}")
 gguf_flags=() safetensors_flags=()
 mkdir -p "$out/artifacts"
 
