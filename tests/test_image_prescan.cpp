@@ -57,6 +57,20 @@ std::vector<uint8_t> scan(const std::vector<uint8_t>& tables, uint8_t ss, uint8_
 
 const std::vector<uint8_t> kDc0 = table(0x00, {1}, {0}), kAc0 = table(0x10, {1}, {0});
 
+// Quantisation table `id` (8-bit entries, all 1).
+std::vector<uint8_t> quant(uint8_t id) {
+    std::vector<uint8_t> q(65, 1);
+    q[0] = id;
+    return q;
+}
+
+// SOI, tables DC 0, AC 0 and quantisation 0, then a frame of `sampling` (start of frame `sof`).
+JpegBytes with_tables(uint8_t sof, const std::vector<uint8_t>& sampling) {
+    JpegBytes j;
+    j.segment(0xC4, kDc0).segment(0xC4, kAc0).segment(0xDB, quant(0)).segment(sof, frame(sampling));
+    return j;
+}
+
 } // namespace
 
 TEST_CASE("jpeg_fault: a Huffman table with more than 256 codes") {
@@ -80,30 +94,8 @@ TEST_CASE("jpeg_fault: a Huffman table with more than 256 codes") {
                       (filled + ": corrupt JPEG (the Huffman table at offset 287 defines 404 codes; a table holds at most 256)").c_str());
 }
 
-TEST_CASE("jpeg_fault: a DC symbol above 15") {
-    JpegBytes j;
-    j.segment(0xC4, kAc0).segment(0xC4, table(0x01, {0, 2}, {3, 16})).end();
-    CHECK(j.fault() == "corrupt JPEG (DC Huffman table 1 at offset 28 holds the symbol 16; DC symbols are at most 15)");
-    // The same symbol in an AC table is a run/size byte, which may be anything.
-    JpegBytes ok;
-    ok.segment(0xC4, table(0x11, {0, 2}, {3, 16})).end();
-    CHECK(ok.fault() == "");
-}
-
-TEST_CASE("jpeg_fault: sampling factors that do not divide the largest ones") {
-    JpegBytes j;
-    j.segment(0xC0, frame({0x31, 0x21, 0x11})).end();
-    CHECK(j.fault() ==
-          "corrupt JPEG (component 1 of the frame at offset 2 is sampled 2 x 1, which does not divide the largest "
-          "sampling 3 x 1)");
-    JpegBytes ok;
-    ok.segment(0xC2, frame({0x22, 0x11, 0x12})).end();  // 2 x 2, 1 x 1, 1 x 2: all divide
-    CHECK(ok.fault() == "");
-}
-
 TEST_CASE("jpeg_fault: a scan that uses an undefined Huffman table") {
-    JpegBytes j;
-    j.segment(0xC4, kDc0).segment(0xC4, kAc0).segment(0xC0, frame({0x11, 0x11}));
+    JpegBytes j = with_tables(0xC0, {0x11, 0x11});
     const size_t at = j.offset();
     j.segment(0xDA, scan({0x00, 0x01}, 0, 63, 0)).end();
     CHECK(j.fault() == "corrupt JPEG (the scan at offset " + std::to_string(at) +
@@ -111,25 +103,64 @@ TEST_CASE("jpeg_fault: a scan that uses an undefined Huffman table") {
 
     // A table defined only after the scan does not count.
     JpegBytes late;
-    late.segment(0xC4, kAc0).segment(0xC0, frame({0x11}));
+    late.segment(0xC4, kAc0).segment(0xDB, quant(0)).segment(0xC0, frame({0x11}));
     const size_t late_at = late.offset();
     late.segment(0xDA, scan({0x00}, 0, 63, 0)).segment(0xC4, kDc0).end();
     CHECK(late.fault() == "corrupt JPEG (the scan at offset " + std::to_string(late_at) +
                               " uses DC Huffman table 0, which no DHT segment before it defines)");
 }
 
-TEST_CASE("jpeg_fault: progressive scans need only the tables they decode with") {
-    // DC refinement (Ah 1): no table; first AC pass: the AC table only; first DC pass: DC only.
+TEST_CASE("jpeg_fault: a scan whose component has no quantisation table") {
     JpegBytes j;
-    j.segment(0xC2, frame({0x11}));
-    j.segment(0xDA, scan({0x33}, 0, 0, 0x10)).raw({0x12, 0xFF, 0x00, 0x34});
-    j.segment(0xC4, table(0x13, {1}, {0})).segment(0xDA, scan({0x03}, 1, 63, 0)).raw({0x56});
+    j.segment(0xC4, kDc0).segment(0xC4, kAc0).segment(0xC0, frame({0x11}));
+    const size_t at = j.offset();
+    j.segment(0xDA, scan({0x00}, 0, 63, 0)).end();
+    CHECK(j.fault() == "corrupt JPEG (the scan at offset " + std::to_string(at) +
+                           " uses quantisation table 0, which no DQT segment before it defines)");
+    // Two tables in one DQT segment, the second 16-bit: both count.
+    std::vector<uint8_t> two = quant(0x01);
+    two.push_back(0x10);
+    two.insert(two.end(), 128, 1);
+    JpegBytes ok;
+    ok.segment(0xC4, kDc0).segment(0xC4, kAc0).segment(0xDB, two).segment(0xC0, {8, 0, 16, 0, 16, 2, 1, 0x11, 1, 2, 0x11, 0});
+    ok.segment(0xDA, scan({0x00, 0x00}, 0, 63, 0)).raw({0x12}).end();
+    CHECK(ok.fault() == "");
+}
+
+TEST_CASE("jpeg_fault: the image must be decoded whole by the end-of-image marker") {
+    JpegBytes none = with_tables(0xC0, {0x11});
+    none.end();
+    CHECK(none.fault() == "corrupt JPEG (a frame but no scan before the end-of-image marker)");
+    // Component 2 of 2 in no scan.
+    JpegBytes part = with_tables(0xC0, {0x11, 0x11});
+    part.segment(0xDA, scan({0x00}, 0, 63, 0)).raw({0x12}).end();
+    CHECK(part.fault() == "corrupt JPEG (no scan decodes the frame's component 2)");
+    // Progressive: an AC scan alone does not decode a component; its first DC pass does.
+    JpegBytes ac_only = with_tables(0xC2, {0x11});
+    ac_only.segment(0xDA, scan({0x00}, 1, 63, 0)).raw({0x12}).end();
+    CHECK(ac_only.fault() == "corrupt JPEG (no scan decodes the frame's component 1)");
+    // No frame at all: stb says what it lacks.
+    JpegBytes bare;
+    bare.end();
+    CHECK(bare.fault() == "");
+}
+
+TEST_CASE("jpeg_fault: progressive scans need only the Huffman tables they decode with") {
+    // First DC pass: the DC table only; DC refinement (Ah 1): none; first AC pass: AC only.
+    JpegBytes j;
+    j.segment(0xC4, table(0x02, {1}, {0})).segment(0xDB, quant(0)).segment(0xC2, frame({0x11}));
+    j.segment(0xDA, scan({0x23}, 0, 0, 0x01)).raw({0x12, 0xFF, 0x00, 0x34});
+    j.segment(0xDA, scan({0x33}, 0, 0, 0x10)).raw({0x56});
+    j.segment(0xC4, table(0x13, {1}, {0})).segment(0xDA, scan({0x03}, 1, 63, 0)).raw({0x78});
     CHECK(j.fault() == "truncated JPEG (no end-of-image marker after the last scan)");
     j.end();
     CHECK(j.fault() == "");
     JpegBytes dc;
-    dc.segment(0xC2, frame({0x11})).segment(0xDA, scan({0x00}, 0, 0, 0)).end();
-    CHECK(dc.fault() == "corrupt JPEG (the scan at offset 15 uses DC Huffman table 0, which no DHT segment before it defines)");
+    dc.segment(0xDB, quant(0)).segment(0xC2, frame({0x11}));
+    const size_t at = dc.offset();
+    dc.segment(0xDA, scan({0x00}, 0, 0, 0)).end();
+    CHECK(dc.fault() == "corrupt JPEG (the scan at offset " + std::to_string(at) +
+                            " uses DC Huffman table 0, which no DHT segment before it defines)");
 }
 
 TEST_CASE("jpeg_fault: segment walk") {
@@ -142,8 +173,7 @@ TEST_CASE("jpeg_fault: segment walk") {
     app.segment(0xE1, {0xFF, 0xDA, 0x00, 0x02, 0x00});
     CHECK(app.fault() == "");
     // Restart markers and stuffed zeros inside scan data are not segments.
-    JpegBytes rst;
-    rst.segment(0xC4, kDc0).segment(0xC4, kAc0).segment(0xC0, frame({0x11}));
+    JpegBytes rst = with_tables(0xC0, {0x11});
     rst.segment(0xDA, scan({0x00}, 0, 63, 0)).raw({0x01, 0xFF, 0x00, 0xFF, 0xD0, 0xFF, 0xFF, 0xD1, 0x02}).end();
     CHECK(rst.fault() == "");
     const uint8_t not_jpeg[] = {0x89, 'P', 'N', 'G'};

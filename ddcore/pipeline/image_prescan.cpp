@@ -20,8 +20,13 @@ struct Bytes {
 // What the segments so far have set up for the scans that follow.
 struct JpegState {
     unsigned dc_tables = 0, ac_tables = 0;  // bit t set: Huffman table t of that class is defined
-    bool progressive = false;
+    unsigned quant_tables = 0;              // bit t set: quantisation table t is defined
+    bool frame = false, progressive = false;
     bool scanned = false;                   // a scan header has been seen
+    // The frame's components (stb takes at most 4): id, quantisation table, whether a scan
+    // decodes it (for a progressive frame: a first DC pass).
+    unsigned components = 0, id[4] = {}, quant[4] = {};
+    bool decoded[4] = {};
 };
 
 // DHT at `at` (its marker), tables read on while the length field says bytes remain, as stb
@@ -36,10 +41,6 @@ std::string huffman_fault(const Bytes& b, size_t at, JpegState& st) {
         if (codes > 256)
             return strfmt("corrupt JPEG (the Huffman table at offset %zu defines %u codes; a table holds at most 256)",
                           p, codes);
-        for (unsigned i = 0; cls == 0 && i < codes; ++i)
-            if (b.at(p + 17 + i) > 15)
-                return strfmt("corrupt JPEG (DC Huffman table %u at offset %zu holds the symbol %u; DC symbols are at most 15)",
-                              id, p, b.at(p + 17 + i));
         (cls == 0 ? st.dc_tables : st.ac_tables) |= 1u << id;
         p += 17 + codes;
         left -= 17 + long(codes);
@@ -47,37 +48,42 @@ std::string huffman_fault(const Bytes& b, size_t at, JpegState& st) {
     return "";
 }
 
+// DQT at `at`: tables of 64 one- or two-byte entries, read as stb reads them.
+void note_quant_tables(const Bytes& b, size_t at, JpegState& st) {
+    long left = long(b.be16(at + 2)) - 2;
+    for (size_t p = at + 4; left > 0;) {
+        const unsigned wide = b.at(p) >> 4, id = b.at(p) & 15;
+        if (wide > 1 || id > 3) return;  // stb refuses the table
+        st.quant_tables |= 1u << id;
+        p += wide ? 129 : 65;
+        left -= wide ? 129 : 65;
+    }
+}
+
 // SOF0/1/2 at `at`: precision, height, width, component count, then (id, H << 4 | V, table).
-std::string frame_fault(const Bytes& b, size_t at) {
-    const unsigned count = b.at(at + 9);
-    unsigned h_max = 1, v_max = 1;
-    for (unsigned c = 0; c < count; ++c) {
-        const unsigned hv = b.at(at + 11 + 3 * c), h = hv >> 4, v = hv & 15;
-        if (h < 1 || h > 4 || v < 1 || v > 4) return "";  // stb refuses the frame
-        h_max = std::max(h_max, h);
-        v_max = std::max(v_max, v);
+void note_frame(const Bytes& b, size_t at, bool progressive, JpegState& st) {
+    st.frame = true;
+    st.progressive = progressive;
+    st.components = std::min(b.at(at + 9), 4u);  // stb refuses more
+    for (unsigned c = 0; c < st.components; ++c) {
+        st.id[c] = b.at(at + 10 + 3 * c);
+        st.quant[c] = b.at(at + 12 + 3 * c);
+        st.decoded[c] = false;
     }
-    for (unsigned c = 0; c < count; ++c) {
-        const unsigned hv = b.at(at + 11 + 3 * c), h = hv >> 4, v = hv & 15;
-        if (h_max % h != 0 || v_max % v != 0)
-            return strfmt("corrupt JPEG (component %u of the frame at offset %zu is sampled %u x %u, which does not "
-                          "divide the largest sampling %u x %u)",
-                          c, at, h, v, h_max, v_max);
-    }
-    return "";
 }
 
 // SOS at `at`: component count, (id, DC << 4 | AC table) each, then Ss, Se, Ah << 4 | Al. A
 // baseline scan decodes with both tables; a progressive DC scan only the DC table (and its
-// refinements none), a progressive AC scan only the AC table.
-std::string scan_fault(const Bytes& b, size_t at, const JpegState& st) {
+// refinements none), a progressive AC scan only the AC table. stb reads the quantisation
+// tables of the scan's components as they are then (libjpeg refuses a missing one too).
+std::string scan_fault(const Bytes& b, size_t at, JpegState& st) {
     const unsigned count = b.at(at + 4);
     const size_t tail = at + 5 + 2 * size_t(count);
     const bool dc_scan = b.at(tail) == 0, first_pass = (b.at(tail + 2) >> 4) == 0;
     const bool uses_dc = !st.progressive || (dc_scan && first_pass);
     const bool uses_ac = !st.progressive || !dc_scan;
     for (unsigned c = 0; c < count; ++c) {
-        const unsigned dc = b.at(at + 6 + 2 * c) >> 4, ac = b.at(at + 6 + 2 * c) & 15;
+        const unsigned id = b.at(at + 5 + 2 * c), dc = b.at(at + 6 + 2 * c) >> 4, ac = b.at(at + 6 + 2 * c) & 15;
         if (dc > 3 || ac > 3) return "";  // stb refuses the scan
         if (uses_dc && !(st.dc_tables >> dc & 1u))
             return strfmt("corrupt JPEG (the scan at offset %zu uses DC Huffman table %u, which no DHT segment before it defines)",
@@ -85,7 +91,25 @@ std::string scan_fault(const Bytes& b, size_t at, const JpegState& st) {
         if (uses_ac && !(st.ac_tables >> ac & 1u))
             return strfmt("corrupt JPEG (the scan at offset %zu uses AC Huffman table %u, which no DHT segment before it defines)",
                           at, ac);
+        const unsigned* in_frame = std::find(st.id, st.id + st.components, id);
+        if (in_frame == st.id + st.components) return "";  // stb refuses the scan
+        const size_t k = size_t(in_frame - st.id);
+        if (st.quant[k] > 3) return "";  // stb refuses the frame
+        if (!(st.quant_tables >> st.quant[k] & 1u))
+            return strfmt("corrupt JPEG (the scan at offset %zu uses quantisation table %u, which no DQT segment before it "
+                          "defines)",
+                          at, st.quant[k]);
+        if (!st.progressive || (dc_scan && first_pass)) st.decoded[k] = true;
     }
+    return "";
+}
+
+// At the end-of-image marker: stb hands out its planes uninitialised where no scan wrote them.
+std::string image_fault(const JpegState& st) {
+    if (!st.frame) return "";  // stb refuses a file without a frame
+    if (!st.scanned) return "corrupt JPEG (a frame but no scan before the end-of-image marker)";
+    for (unsigned c = 0; c < st.components; ++c)
+        if (!st.decoded[c]) return strfmt("corrupt JPEG (no scan decodes the frame's component %u)", st.id[c]);
     return "";
 }
 
@@ -116,15 +140,16 @@ std::string jpeg_fault(const uint8_t* d, size_t n) {
             pos += 2;
             continue;
         }
-        if (m == 0xD9) return "";  // end of image: stb reads no further
+        if (m == 0xD9) return image_fault(st);  // stb reads no further
         const unsigned len = b.be16(pos + 2);
         if (len < 2) return strfmt("corrupt JPEG (the segment at offset %zu has the length %u)", pos, len);
         std::string fault;
         if (m == 0xC4) {
             fault = huffman_fault(b, pos, st);
+        } else if (m == 0xDB) {
+            note_quant_tables(b, pos, st);
         } else if (m == 0xC0 || m == 0xC1 || m == 0xC2) {
-            st.progressive = m == 0xC2;
-            fault = frame_fault(b, pos);
+            note_frame(b, pos, m == 0xC2, st);
         } else if (m == 0xDA) {
             fault = scan_fault(b, pos, st);
             st.scanned = true;

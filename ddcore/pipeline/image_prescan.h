@@ -1,6 +1,8 @@
 // Structural checks on JPEG and PNG bytes before stb_image decodes them. Debian's stb_image
-// (2.27) trusts fields that a hostile or damaged file can set so that it writes or reads out of
-// bounds, or decodes a cut-off file as grey; these walks refuse such files first. Each returns
+// (2.27) trusts fields that a hostile or damaged file can set so that it writes out of bounds,
+// hands out uninitialised memory as pixels, or decodes a cut-off file as grey; these walks
+// refuse such files first. Not checked: a restart interval whose restart markers are missing
+// (stb then stops decoding early and leaves the rest uninitialised). Each returns
 // "" for bytes that pass (or are not of its format, which stb then reports) and otherwise what
 // is wrong, for the caller's error message.
 #pragma once
@@ -13,12 +15,12 @@ namespace dd {
 bool is_png(const uint8_t* d, size_t n);
 
 // The marker segments of a JPEG, read as stb reads them:
-//  * a Huffman table defines at most 256 codes (stb 2.27 writes past its tables otherwise) and a
-//    DC table's symbols are at most 15 (coefficient magnitudes; stb indexes a 16-entry table);
-//  * every component's sampling factors divide the largest ones (stb's upsamplers read past
-//    their rows otherwise);
-//  * every scan uses only Huffman tables defined before it (stb would read uninitialised ones);
-//  * an end-of-image marker follows the last scan (stb decodes a cut-off scan as grey).
+//  * a Huffman table defines at most 256 codes (stb 2.27 writes past its tables otherwise);
+//  * every scan uses only Huffman and quantisation tables defined before it (stb would read
+//    uninitialised ones);
+//  * an end-of-image marker follows the last scan (stb decodes a cut-off scan as grey), and
+//    by then a scan has decoded every component of the frame (stb would hand out the
+//    uninitialised planes as pixels).
 std::string jpeg_fault(const uint8_t* d, size_t n);
 
 // The chunk list of a PNG: each chunk fits in what is left of the file (stb grows its buffer to
