@@ -99,7 +99,7 @@ std::string scan_fault(const Bytes& b, size_t at, JpegState& st) {
             return strfmt("corrupt JPEG (the scan at offset %zu uses quantisation table %u, which no DQT segment before it "
                           "defines)",
                           at, st.quant[k]);
-        if (!st.progressive || (dc_scan && first_pass)) st.decoded[k] = true;
+        if (uses_dc) st.decoded[k] = true;  // its DC pass is what makes a component whole
     }
     return "";
 }
