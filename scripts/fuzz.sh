@@ -31,7 +31,7 @@ gguf_srcs=(ddcore/tensor/error.cpp ddcore/tensor/dtype.cpp ddcore/tensor/mapped_
 safetensors_srcs=(ddcore/tensor/error.cpp ddcore/tensor/dtype.cpp ddcore/tensor/mapped_file.cpp
                   ddcore/tensor/quant.cpp ddcore/tensor/quant_k.cpp ddcore/tensor/safetensors.cpp)
 image_srcs=(ddcore/tensor/error.cpp ddcore/pipeline/file_util.cpp ddcore/pipeline/image_io.cpp
-            ddcore/pipeline/image_prescan.cpp)
+            ddcore/pipeline/image_prescan.cpp ddcore/pipeline/deflate_check.cpp)
 lidar_srcs=("${image_srcs[@]}" ddcore/pipeline/lidar_io.cpp)
 clip_srcs=("${lidar_srcs[@]}" ddcore/pipeline/clip_json.cpp ddcore/pipeline/geometry.cpp
            ddcore/pipeline/image_write.cpp ddcore/pipeline/atomic_file.cpp)

@@ -1,5 +1,6 @@
-// The JPEG checks that run before stb_image (pipeline/image_prescan.h): hand-built files with
-// one defect each get their exact message; real baseline and progressive JPEGs pass and decode.
+// The JPEG and PNG checks that run before stb_image (pipeline/image_prescan.h): hand-built
+// JPEGs with one defect each get their exact message; real baseline, progressive and restart-
+// marker JPEGs pass and decode; a PNG the fuzzer found and two decompression bombs are refused.
 #include <doctest/doctest.h>
 
 #include <string>
@@ -180,6 +181,54 @@ TEST_CASE("jpeg_fault: segment walk") {
     CHECK(jpeg_fault(not_jpeg, sizeof not_jpeg) == "");
 }
 
+TEST_CASE("jpeg_fault: a restart interval needs its restart markers") {
+    // 16 x 16, one component: a one-component scan codes 2 x 2 blocks, so at an interval of 1
+    // a marker must follow blocks 1, 2 and 3 (not the last).
+    const std::vector<uint8_t> interval_1 = {0x00, 0x01};
+    JpegBytes none = with_tables(0xC0, {0x11});
+    none.segment(0xDD, interval_1);
+    const size_t at = none.offset();
+    none.segment(0xDA, scan({0x00}, 0, 63, 0)).raw({0x12, 0xFF, 0xD0, 0x34}).end();
+    CHECK(none.fault() == "corrupt JPEG (the scan at offset " + std::to_string(at) +
+                              " has 1 restart markers; its 4 MCUs at a restart interval of 1 need 3)");
+    JpegBytes all = with_tables(0xC0, {0x11});
+    all.segment(0xDD, interval_1).segment(0xDA, scan({0x00}, 0, 63, 0));
+    all.raw({0x12, 0xFF, 0xD0, 0x34, 0xFF, 0xD1, 0x56, 0xFF, 0xD2, 0x78}).end();
+    CHECK(all.fault() == "");
+    // Interleaved 4:2:0 (Y 2 x 2, Cb 1 x 1): one MCU of 16 x 16, nothing to restart. Its Cb
+    // alone is one 8 x 8 block, Y alone four: the count follows the scan, not the frame.
+    JpegBytes mcu = with_tables(0xC0, {0x22, 0x11});
+    mcu.segment(0xDD, interval_1).segment(0xDA, scan({0x00, 0x00}, 0, 63, 0)).raw({0x12}).end();
+    CHECK(mcu.fault() == "");
+    JpegBytes chroma = with_tables(0xC2, {0x22, 0x11});
+    chroma.segment(0xDD, interval_1).segment(0xDA, {1, 2, 0x00, 0, 0, 0}).raw({0x12});  // first DC pass of Cb
+    const size_t luma_at = chroma.offset();
+    chroma.segment(0xDA, {1, 1, 0x00, 0, 0, 0}).raw({0x12}).end();  // first DC pass of Y
+    CHECK(chroma.fault() == "corrupt JPEG (the scan at offset " + std::to_string(luma_at) +
+                                " has 0 restart markers; its 4 MCUs at a restart interval of 1 need 3)");
+    // An interval of 0 turns restarts off; a DRI after a scan counts only for the scans after it.
+    JpegBytes off = with_tables(0xC0, {0x11});
+    off.segment(0xDD, interval_1).segment(0xDD, {0x00, 0x00}).segment(0xDA, scan({0x00}, 0, 63, 0)).raw({0x12});
+    off.segment(0xDD, {0x00, 0x04}).end();
+    CHECK(off.fault() == "");
+
+    // Pillow (libjpeg-turbo), 40 x 24: a marker after every MCU of a baseline 4:2:0 file (6 MCUs,
+    // 5 markers), every 2 MCUs of a progressive one (its single-component scans count blocks).
+    for (const char* name : {"restart_420.jpg", "restart_progressive.jpg"}) {
+        CAPTURE(name);
+        const Image8 im = load_image_rgb8(ddtest::data_dir() + "/images/" + name);
+        CHECK(im.width == 40);
+        CHECK(im.height == 24);
+    }
+    // The baseline file with its markers cut out: stb 2.27 would stop after the first MCU and
+    // return the rest of the image undecoded.
+    const std::string cut = ddtest::data_dir() + "/images/restart_missing.jpg";
+    CHECK_THROWS_WITH(load_image_rgb8(cut),
+                      (cut + ": corrupt JPEG (the scan at offset 615 has 0 restart markers; its 6 MCUs at a restart "
+                             "interval of 1 need 5)")
+                          .c_str());
+}
+
 TEST_CASE("load_image_rgb8: baseline and progressive JPEGs from another encoder pass the checks") {
     // Pillow 13 (libjpeg-turbo): 24 x 16 baseline 4:2:2, progressive 4:2:0 (with DC and AC refinement
     // scans) and progressive greyscale (tests/data/images/README.md).
@@ -192,4 +241,26 @@ TEST_CASE("load_image_rgb8: baseline and progressive JPEGs from another encoder 
         CHECK(im.width == 24);
         CHECK(im.height == 16);
     }
+}
+
+TEST_CASE("png_fault: the pixel data is inflated in the walk first") {
+    const std::string dir = ddtest::data_dir() + "/images/";
+    // The fuzzer's find: a 2 x 2 grey PNG whose deflate stream uses distance code 31; stb 2.27
+    // copied 0 bytes back, i.e. bytes it had not written, into the image.
+    const std::string d31 = dir + "png_distance_31.png";
+    CHECK_THROWS_WITH(load_image_rgb8(d31), (d31 + ": not a readable JPEG or PNG image (corrupt PNG: distance code 31, "
+                                                 "which deflate does not define, at byte 5 of the compressed pixel data)")
+                                                    .c_str());
+    // 1 MiB of zeros in 1 KB for a 1 x 1 grey image (2 bytes of scanline: filter byte and
+    // pixel), and for an interlaced 5 x 9 RGB one (Adam7: 8 + 8 + 7 + 12 + 20 + 35 + 64 = 154
+    // bytes). The limit is twice that plus 64 KiB; stb would inflate the whole MiB first.
+    const std::string bomb = dir + "png_bomb.png";
+    CHECK_THROWS_WITH(load_png_gray16(bomb), (bomb + ": not a readable PNG image (corrupt PNG: the compressed pixel data "
+                                                     "inflates to more than 65540 bytes, more than the image's size allows)")
+                                                        .c_str());
+    const std::string adam7 = dir + "png_bomb_interlaced.png";
+    CHECK_THROWS_WITH(load_image_rgb8(adam7),
+                      (adam7 + ": not a readable JPEG or PNG image (corrupt PNG: the compressed pixel data inflates to "
+                               "more than 65844 bytes, more than the image's size allows)")
+                          .c_str());
 }

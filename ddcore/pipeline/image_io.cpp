@@ -1,8 +1,10 @@
 #include "pipeline/image_io.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cfloat>
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
 
 #include "pipeline/file_util.h"
@@ -18,6 +20,26 @@
 // bytes start one) would widen what a stray or hostile file can reach.
 #define STBI_ONLY_JPEG
 #define STBI_ONLY_PNG
+// stb's buffers start filled with one byte (0 unless a test sets another), so that where a
+// damaged file leaves part of the image undecoded the pixels are the same every run, and the
+// fuzz target can find such files by decoding with two fill bytes.
+namespace {
+std::atomic<unsigned char> g_decoder_fill{0};
+void* stbi_malloc_filled(size_t size) {
+    void* p = std::malloc(size);
+    if (p) std::memset(p, g_decoder_fill.load(std::memory_order_relaxed), size);
+    return p;
+}
+void* stbi_realloc_filled(void* p, size_t old_size, size_t new_size) {
+    unsigned char* q = static_cast<unsigned char*>(std::realloc(p, new_size));
+    if (q && new_size > old_size)
+        std::memset(q + old_size, g_decoder_fill.load(std::memory_order_relaxed), new_size - old_size);
+    return q;
+}
+} // namespace
+#define STBI_MALLOC(size) stbi_malloc_filled(size)
+#define STBI_REALLOC_SIZED(p, old_size, new_size) stbi_realloc_filled(p, old_size, new_size)
+#define STBI_FREE(p) std::free(p)
 #if defined(__GNUC__)
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wunused-function"
@@ -31,6 +53,8 @@
 #endif
 
 namespace dd {
+
+void set_decoder_fill_byte(unsigned char byte) { g_decoder_fill.store(byte, std::memory_order_relaxed); }
 
 namespace {
 

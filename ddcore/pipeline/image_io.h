@@ -28,6 +28,10 @@ Image8 decode_image_rgb8(const uint8_t* data, size_t size, const std::string& na
 Image16 load_png_gray16(const std::string& path);
 Image16 decode_png_gray16(const uint8_t* data, size_t size, const std::string& name);
 
+// The byte the decoder's buffers start as (0 unless set; process-wide). For the fuzz target:
+// a file that decodes differently under two fill bytes has pixels no decoding step wrote.
+void set_decoder_fill_byte(unsigned char byte);
+
 // cv::resize(src, dst, (dst_w, dst_h), interpolation = INTER_AREA) for 8-bit images with
 // `channels` interleaved channels:
 //  * shrinking on both axes by integer factors: block mean (2x2: (sum + 2) >> 2, otherwise

@@ -2,7 +2,9 @@
 
 #include <algorithm>
 #include <cstring>
+#include <vector>
 
+#include "pipeline/deflate_check.h"
 #include "tensor/error.h"
 
 namespace dd {
@@ -27,6 +29,14 @@ struct JpegState {
     // decodes it (for a progressive frame: a first DC pass).
     unsigned components = 0, id[4] = {}, quant[4] = {};
     bool decoded[4] = {};
+    // For the restart check: the frame's size and sampling factors, the interval in force.
+    unsigned width = 0, height = 0, h[4] = {}, v[4] = {}, h_max = 0, v_max = 0;
+    unsigned restart_interval = 0;  // MCUs between restart markers (DRI); 0: none
+    // The scan whose entropy-coded data the walk is in: where it starts, the restart markers
+    // its MCUs need and those seen so far.
+    bool in_scan = false;
+    size_t scan_at = 0;
+    unsigned long scan_mcus = 0, restarts_needed = 0, restarts_seen = 0;
 };
 
 // DHT at `at` (its marker), tables read on while the length field says bytes remain, as stb
@@ -64,12 +74,32 @@ void note_quant_tables(const Bytes& b, size_t at, JpegState& st) {
 void note_frame(const Bytes& b, size_t at, bool progressive, JpegState& st) {
     st.frame = true;
     st.progressive = progressive;
+    st.height = b.be16(at + 5);
+    st.width = b.be16(at + 7);
     st.components = std::min(b.at(at + 9), 4u);  // stb refuses more
+    st.h_max = st.v_max = 0;
     for (unsigned c = 0; c < st.components; ++c) {
         st.id[c] = b.at(at + 10 + 3 * c);
+        st.h[c] = b.at(at + 11 + 3 * c) >> 4;
+        st.v[c] = b.at(at + 11 + 3 * c) & 15;
+        st.h_max = std::max(st.h_max, st.h[c]);
+        st.v_max = std::max(st.v_max, st.v[c]);
         st.quant[c] = b.at(at + 12 + 3 * c);
         st.decoded[c] = false;
     }
+}
+
+// The MCUs of a scan as stb counts them: a one-component scan codes that component's 8 x 8
+// blocks one by one, an interleaved scan codes MCUs of H_max x V_max blocks.
+unsigned long scan_mcus(const JpegState& st, unsigned count, size_t first_component) {
+    if (st.h_max == 0 || st.v_max == 0) return 0;  // stb refuses such a frame
+    const unsigned long w = st.width, h = st.height;
+    if (count == 1) {
+        const unsigned long x = (w * st.h[first_component] + st.h_max - 1) / st.h_max;
+        const unsigned long y = (h * st.v[first_component] + st.v_max - 1) / st.v_max;
+        return ((x + 7) / 8) * ((y + 7) / 8);
+    }
+    return ((w + 8 * st.h_max - 1) / (8 * st.h_max)) * ((h + 8 * st.v_max - 1) / (8 * st.v_max));
 }
 
 // SOS at `at`: component count, (id, DC << 4 | AC table) each, then Ss, Se, Ah << 4 | Al. A
@@ -82,6 +112,7 @@ std::string scan_fault(const Bytes& b, size_t at, JpegState& st) {
     const bool dc_scan = b.at(tail) == 0, first_pass = (b.at(tail + 2) >> 4) == 0;
     const bool uses_dc = !st.progressive || (dc_scan && first_pass);
     const bool uses_ac = !st.progressive || !dc_scan;
+    size_t first_component = 0;
     for (unsigned c = 0; c < count; ++c) {
         const unsigned id = b.at(at + 5 + 2 * c), dc = b.at(at + 6 + 2 * c) >> 4, ac = b.at(at + 6 + 2 * c) & 15;
         if (dc > 3 || ac > 3) return "";  // stb refuses the scan
@@ -94,6 +125,7 @@ std::string scan_fault(const Bytes& b, size_t at, JpegState& st) {
         const unsigned* in_frame = std::find(st.id, st.id + st.components, id);
         if (in_frame == st.id + st.components) return "";  // stb refuses the scan
         const size_t k = size_t(in_frame - st.id);
+        if (c == 0) first_component = k;
         if (st.quant[k] > 3) return "";  // stb refuses the frame
         if (!(st.quant_tables >> st.quant[k] & 1u))
             return strfmt("corrupt JPEG (the scan at offset %zu uses quantisation table %u, which no DQT segment before it "
@@ -101,7 +133,24 @@ std::string scan_fault(const Bytes& b, size_t at, JpegState& st) {
                           at, st.quant[k]);
         if (uses_dc) st.decoded[k] = true;  // its DC pass is what makes a component whole
     }
+    st.in_scan = true;
+    st.scan_at = at;
+    st.scan_mcus = scan_mcus(st, count, first_component);
+    // A restart marker after every interval but the last: stb stops decoding at the first one
+    // missing and leaves the rest of the image undecoded.
+    st.restarts_needed = st.restart_interval && st.scan_mcus ? (st.scan_mcus - 1) / st.restart_interval : 0;
+    st.restarts_seen = 0;
     return "";
+}
+
+// At the marker that ends a scan's entropy-coded data.
+std::string restart_fault(JpegState& st) {
+    if (!st.in_scan) return "";
+    st.in_scan = false;
+    if (st.restarts_seen >= st.restarts_needed) return "";
+    return strfmt("corrupt JPEG (the scan at offset %zu has %lu restart markers; its %lu MCUs at a restart interval "
+                  "of %u need %lu)",
+                  st.scan_at, st.restarts_seen, st.scan_mcus, st.restart_interval, st.restarts_needed);
 }
 
 // At the end-of-image marker: stb hands out its planes uninitialised where no scan wrote them.
@@ -111,6 +160,55 @@ std::string image_fault(const JpegState& st) {
     for (unsigned c = 0; c < st.components; ++c)
         if (!st.decoded[c]) return strfmt("corrupt JPEG (no scan decodes the frame's component %u)", st.id[c]);
     return "";
+}
+
+uint32_t be32(const uint8_t* p) { return uint32_t(p[0]) << 24 | uint32_t(p[1]) << 16 | uint32_t(p[2]) << 8 | p[3]; }
+
+// What IHDR says about the size of the inflated pixel data.
+struct PngHeader {
+    uint32_t width = 0, height = 0;
+    unsigned channels = 0, depth = 0;  // 0: no usable IHDR (stb then refuses the file)
+    bool interlaced = false;
+    bool raw_deflate = false;  // Apple's CgBI files: deflate without the zlib header
+};
+
+PngHeader read_png_header(const uint8_t* b) {
+    PngHeader h;
+    h.width = be32(b);
+    h.height = be32(b + 4);
+    const unsigned depth = b[8], color = b[9];
+    const unsigned channels = color == 0 ? 1 : color == 2 ? 3 : color == 3 ? 1 : color == 4 ? 2 : color == 6 ? 4 : 0;
+    if (channels && (depth == 1 || depth == 2 || depth == 4 || depth == 8 || depth == 16)) {
+        h.channels = channels;
+        h.depth = depth;
+    }
+    h.interlaced = b[12] == 1;
+    return h;
+}
+
+// Bytes of filtered scanlines (a filter byte, then the packed pixels) the image needs: one
+// pass, or Adam7's seven.
+uint64_t png_raw_size(const PngHeader& h) {
+    auto pass = [&](uint64_t w, uint64_t rows) { return w && rows ? ((w * h.channels * h.depth + 7) / 8 + 1) * rows : 0; };
+    if (!h.interlaced) return pass(h.width, h.height);
+    static const unsigned x0[7] = {0, 4, 0, 2, 0, 1, 0}, y0[7] = {0, 0, 4, 0, 2, 0, 1};
+    static const unsigned dx[7] = {8, 8, 4, 4, 2, 2, 1}, dy[7] = {8, 8, 8, 4, 4, 2, 2};
+    uint64_t total = 0;
+    for (int p = 0; p < 7; ++p) {
+        const uint64_t w = h.width > x0[p] ? (h.width - x0[p] + dx[p] - 1) / dx[p] : 0;
+        const uint64_t rows = h.height > y0[p] ? (h.height - y0[p] + dy[p] - 1) / dy[p] : 0;
+        total += pass(w, rows);
+    }
+    return total;
+}
+
+// The inflated data may run somewhat longer than the image needs (stb accepts trailing bytes,
+// which some encoders write), not without bound.
+std::string pixel_data_fault(const PngHeader& h, const std::vector<uint8_t>& data) {
+    const size_t header_bytes = h.raw_deflate ? 0 : 2;
+    if (h.channels == 0 || data.size() < header_bytes) return "";  // stb says what is wrong
+    const uint64_t needed = png_raw_size(h);
+    return deflate_fault(data.data() + header_bytes, data.size() - header_bytes, 2 * needed + 65536);
 }
 
 } // namespace
@@ -137,19 +235,23 @@ std::string jpeg_fault(const uint8_t* d, size_t n) {
             continue;
         }
         if (m == 0x00 || m == 0x01 || (m >= 0xD0 && m <= 0xD8)) {  // stuffed zero, TEM, RSTn, SOI
+            if (m >= 0xD0 && m <= 0xD7 && st.in_scan) ++st.restarts_seen;
             pos += 2;
             continue;
         }
+        std::string fault = restart_fault(st);
+        if (!fault.empty()) return fault;
         if (m == 0xD9) return image_fault(st);  // stb reads no further
         const unsigned len = b.be16(pos + 2);
         if (len < 2) return strfmt("corrupt JPEG (the segment at offset %zu has the length %u)", pos, len);
-        std::string fault;
         if (m == 0xC4) {
             fault = huffman_fault(b, pos, st);
         } else if (m == 0xDB) {
             note_quant_tables(b, pos, st);
         } else if (m == 0xC0 || m == 0xC1 || m == 0xC2) {
             note_frame(b, pos, m == 0xC2, st);
+        } else if (m == 0xDD) {
+            st.restart_interval = b.be16(pos + 4);  // stb refuses a DRI of another length than 4
         } else if (m == 0xDA) {
             fault = scan_fault(b, pos, st);
             st.scanned = true;
@@ -163,16 +265,22 @@ std::string jpeg_fault(const uint8_t* d, size_t n) {
 
 std::string png_fault(const uint8_t* d, size_t n) {
     if (!is_png(d, n)) return "";
+    PngHeader header;
+    std::vector<uint8_t> pixel_data;  // the IDAT chunks' data, one zlib stream
     size_t pos = 8;
     while (pos < n) {
         if (n - pos < 8) return strfmt("truncated PNG: %zu stray bytes at offset %zu", n - pos, pos);
-        const uint32_t len = uint32_t(d[pos]) << 24 | uint32_t(d[pos + 1]) << 16 | uint32_t(d[pos + 2]) << 8 | d[pos + 3];
+        const uint32_t len = be32(d + pos);
         const size_t left = n - pos - 8;  // after the length and type fields; data and CRC follow
         if (uint64_t(len) + 4 > left)
             return strfmt("truncated PNG: the chunk at offset %zu claims %u bytes and a CRC, %zu remain", pos, len, left);
-        const bool iend = std::memcmp(d + pos + 4, "IEND", 4) == 0;
+        const uint8_t* type = d + pos + 4;
+        const uint8_t* body = d + pos + 8;
+        if (std::memcmp(type, "IHDR", 4) == 0 && len == 13) header = read_png_header(body);
+        if (std::memcmp(type, "CgBI", 4) == 0) header.raw_deflate = true;
+        if (std::memcmp(type, "IDAT", 4) == 0) pixel_data.insert(pixel_data.end(), body, body + len);
         pos += 12 + size_t(len);
-        if (iend) return "";
+        if (std::memcmp(type, "IEND", 4) == 0) return pixel_data_fault(header, pixel_data);
     }
     return "truncated PNG: no IEND chunk";
 }

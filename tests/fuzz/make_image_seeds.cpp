@@ -1,6 +1,7 @@
 // Writes a small seed corpus for fuzz_image (first byte = the reader, as fuzz_image.cpp
 // dispatches): 8-bit RGB and 16-bit grey PNGs from our writers, compressed and stored, and the
-// JPEGs of tests/data/images (baseline, progressive, and two the fuzzer found; scripts/fuzz.sh
+// files of tests/data/images (JPEGs: baseline, progressive, with restart markers and with them
+// cut out, two the fuzzer found; PNGs: one it found, two decompression bombs; scripts/fuzz.sh
 // runs from the repository root).
 #include <cstdint>
 #include <cstdio>
@@ -34,15 +35,16 @@ int main(int argc, char** argv) {
     std::ifstream f(tmp, std::ios::binary);
     put(d + "rgb.png", 0, std::vector<uint8_t>(std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>()));
     std::remove(tmp.c_str());
-    for (const char* name : {"baseline_422", "progressive_420", "progressive_grey", "huffman_overflow",
-                             "fill_before_soi"}) {
-        const std::string src = std::string("tests/data/images/") + name + ".jpg";
-        std::ifstream jpg(src, std::ios::binary);
-        if (!jpg) {
+    for (const char* name : {"baseline_422.jpg", "progressive_420.jpg", "progressive_grey.jpg", "restart_420.jpg",
+                             "restart_progressive.jpg", "restart_missing.jpg", "huffman_overflow.jpg",
+                             "fill_before_soi.jpg", "png_distance_31.png", "png_bomb.png", "png_bomb_interlaced.png"}) {
+        const std::string src = std::string("tests/data/images/") + name;
+        std::ifstream in(src, std::ios::binary);
+        if (!in) {
             std::perror(src.c_str());
             return 1;
         }
-        put(d + name + ".jpg", 0, std::vector<uint8_t>(std::istreambuf_iterator<char>(jpg), std::istreambuf_iterator<char>()));
+        put(d + name, 0, std::vector<uint8_t>(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()));
     }
     return 0;
 }
