@@ -45,10 +45,31 @@ struct Stream {
         bytes.push_back(b);
         return *this;
     }
-    std::string fault(uint64_t max_output = 1 << 20) const { return deflate_fault(bytes.data(), bytes.size(), max_output); }
+    std::string fault(uint64_t max_output = 1 << 20) const { return deflate_fault(bytes.data(), bytes.size(), 0, max_output); }
 };
 
 Stream fixed_block() { return Stream().bits(1, 1).bits(1, 2); }  // final, fixed code
+
+// The header of a final dynamic block whose literal/length code gives symbol s the length
+// lit_lengths[s] (257 sent) and whose distance code is one 1-bit code. The lengths go out with
+// a code-length code of four bits for each of 0..15 (canonical: length v is sent as v).
+Stream dynamic_block(const std::vector<uint8_t>& lit_lengths) {
+    Stream s;
+    s.bits(1, 1).bits(2, 2).bits(0, 5).bits(0, 5).bits(15, 4);
+    for (int i = 0; i < 19; ++i) s.bits(i < 3 ? 0 : 4, 3);  // the order starts 16, 17, 18
+    for (size_t i = 0; i < 257; ++i) s.code(i < lit_lengths.size() ? lit_lengths[i] : 0, 4);
+    return s.code(1, 4);
+}
+
+// Literals 0..13 of lengths 1..14 (symbol l - 1: l - 1 ones, then a zero) and end-of-block of
+// 15 bits; `with_14` adds literal 14 of 15 bits, which completes the code.
+std::vector<uint8_t> long_code_lengths(bool with_14) {
+    std::vector<uint8_t> lengths(257, 0);
+    for (int l = 1; l <= 14; ++l) lengths[size_t(l - 1)] = uint8_t(l);
+    if (with_14) lengths[14] = 15;
+    lengths[256] = 15;
+    return lengths;
+}
 
 // zlib 1.2.13, level 9, raw deflate: one dynamic-code block of 234 bytes of text.
 const std::vector<uint8_t> kZlibDynamic = {
@@ -66,8 +87,8 @@ std::string too_big(uint64_t max) {
 } // namespace
 
 TEST_CASE("deflate_fault: stored, fixed and dynamic blocks pass, within the output limit") {
-    CHECK(deflate_fault(kZlibDynamic.data(), kZlibDynamic.size(), 234) == "");
-    CHECK(deflate_fault(kZlibDynamic.data(), kZlibDynamic.size(), 233) == too_big(233));
+    CHECK(deflate_fault(kZlibDynamic.data(), kZlibDynamic.size(), 0, 234) == "");
+    CHECK(deflate_fault(kZlibDynamic.data(), kZlibDynamic.size(), 0, 233) == too_big(233));
 
     // Not final, stored, 3 bytes; then final, fixed: "ab", a match of 3 at distance 2, end.
     Stream s;
@@ -76,6 +97,20 @@ TEST_CASE("deflate_fault: stored, fixed and dynamic blocks pass, within the outp
     CHECK(s.fault(8) == "");
     CHECK(s.fault(7) == too_big(7));
     CHECK(s.fault(2) == too_big(2));  // already in the stored block
+}
+
+TEST_CASE("deflate_fault: codes longer than the lookup table") {
+    // Complete code: literal 14 is 14 ones and a zero, end-of-block 15 ones; literal 10 (11
+    // bits) is 10 ones and a zero. Three literals, then the end.
+    Stream s = dynamic_block(long_code_lengths(true));
+    s.code((1u << 15) - 2, 15).code((1u << 11) - 2, 11).code(0, 1).code((1u << 15) - 1, 15);
+    CHECK(s.fault(3) == "");
+    CHECK(s.fault(2) == too_big(2));
+    // Without literal 14, end-of-block takes 14 ones and a zero, and 15 ones start no code
+    // (they start after 17 + 19 x 3 + 258 x 4 header bits and literal 0: bit 1107, byte 138).
+    Stream gap = dynamic_block(long_code_lengths(false));
+    gap.code(0, 1).code((1u << 15) - 1, 15);
+    CHECK(gap.fault() == "corrupt PNG: an undefined literal/length code at byte 138 of the compressed pixel data");
 }
 
 TEST_CASE("deflate_fault: codes deflate does not define") {
@@ -91,6 +126,11 @@ TEST_CASE("deflate_fault: codes deflate does not define") {
           "corrupt PNG: a match reaches 2 bytes back, only 1 are decoded, at byte 2 of the compressed pixel data");
     CHECK(Stream().bits(1, 1).bits(3, 2).fault() ==
           "corrupt PNG: a block of the reserved type 3 at byte 0 of the compressed pixel data");
+    // After a 2-byte zlib header: offsets count from the header.
+    Stream zlib;
+    zlib.byte(0x78).byte(0xDA).bits(1, 1).bits(1, 2).fixed('a').fixed(257).code(30, 5).fixed(256);
+    CHECK(deflate_fault(zlib.bytes.data(), zlib.bytes.size(), 2, 1 << 20) ==
+          "corrupt PNG: distance code 30, which deflate does not define, at byte 4 of the compressed pixel data");
 }
 
 TEST_CASE("deflate_fault: cut-off streams") {

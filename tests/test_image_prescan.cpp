@@ -249,7 +249,7 @@ TEST_CASE("png_fault: the pixel data is inflated in the walk first") {
     // copied 0 bytes back, i.e. bytes it had not written, into the image.
     const std::string d31 = dir + "png_distance_31.png";
     CHECK_THROWS_WITH(load_image_rgb8(d31), (d31 + ": not a readable JPEG or PNG image (corrupt PNG: distance code 31, "
-                                                 "which deflate does not define, at byte 5 of the compressed pixel data)")
+                                                 "which deflate does not define, at byte 7 of the compressed pixel data)")
                                                     .c_str());
     // 1 MiB of zeros in 1 KB for a 1 x 1 grey image (2 bytes of scanline: filter byte and
     // pixel), and for an interlaced 5 x 9 RGB one (Adam7: 8 + 8 + 7 + 12 + 20 + 35 + 64 = 154
@@ -258,6 +258,15 @@ TEST_CASE("png_fault: the pixel data is inflated in the walk first") {
     CHECK_THROWS_WITH(load_png_gray16(bomb), (bomb + ": not a readable PNG image (corrupt PNG: the compressed pixel data "
                                                      "inflates to more than 65540 bytes, more than the image's size allows)")
                                                         .c_str());
+    // Apple's CgBI PNGs carry deflate without the zlib header, and stb reads them so.
+    const Image8 cgbi = load_image_rgb8(dir + "cgbi_valid.png");
+    CHECK(cgbi.width == 2);
+    CHECK(cgbi.height == 2);
+    const std::string cgbi_d30 = dir + "cgbi_distance_30.png";
+    CHECK_THROWS_WITH(load_image_rgb8(cgbi_d30), (cgbi_d30 + ": not a readable JPEG or PNG image (corrupt PNG: distance "
+                                                               "code 30, which deflate does not define, at byte 3 of the "
+                                                               "compressed pixel data)")
+                                                                  .c_str());
     const std::string adam7 = dir + "png_bomb_interlaced.png";
     CHECK_THROWS_WITH(load_image_rgb8(adam7),
                       (adam7 + ": not a readable JPEG or PNG image (corrupt PNG: the compressed pixel data inflates to "

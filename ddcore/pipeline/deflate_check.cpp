@@ -34,50 +34,78 @@ struct Bits {
     bool past_end() const { return pos > uint64_t(n) * 8; }
 };
 
-// A canonical Huffman code as one lookup table indexed by the next `bits` stream bits: entry =
-// symbol | code length << 9, 0 where no code starts with those bits.
+// A canonical Huffman code. Codes of up to kFastBits bits are looked up in one table indexed
+// by the next kFastBits stream bits (entry = symbol | code length << 9; kLonger where a longer
+// code starts with those bits, 0 where no code does); longer codes are decoded bit by bit from
+// the count of codes of each length. The table stays small because a dynamic block of a few
+// bytes can declare 15-bit codes: a full 2^15 table per block would cost far more than stb's
+// own decoding of such a stream.
+constexpr unsigned kFastBits = 10;
+constexpr uint16_t kLonger = 0xFFFF;
+
 struct Code {
-    unsigned bits = 0;
-    std::vector<uint16_t> table;
+    uint16_t fast[1u << kFastBits] = {};
+    uint16_t count[16] = {};     // codes of each length
+    uint16_t sorted[288] = {};   // the symbols in code order (by length, then by symbol)
 };
 
 // Builds the code of `lengths` (0: symbol unused). Over-subscribed lengths are refused (zlib
 // refuses them too); an incomplete code is kept, and a stream that reaches one of its missing
 // codes is refused when it does.
 bool build_code(const uint8_t* lengths, unsigned symbols, Code& code) {
-    unsigned count[16] = {};
-    for (unsigned s = 0; s < symbols; ++s) ++count[lengths[s]];
-    count[0] = 0;
+    std::fill(code.count, code.count + 16, 0);
+    for (unsigned s = 0; s < symbols; ++s) ++code.count[lengths[s]];
+    code.count[0] = 0;
     long left = 1;
-    code.bits = 0;
     for (unsigned len = 1; len < 16; ++len) {
-        left = 2 * left - long(count[len]);
+        left = 2 * left - long(code.count[len]);
         if (left < 0) return false;
-        if (count[len]) code.bits = len;
     }
-    code.table.assign(size_t(1) << code.bits, 0);
-    unsigned next[16] = {};
+    unsigned offset[16] = {}, next[16] = {};
     for (unsigned len = 1, c = 0; len < 16; ++len) {
-        c = (c + count[len - 1]) << 1;
+        offset[len] = offset[len - 1] + code.count[len - 1];
+        c = (c + code.count[len - 1]) << 1;
         next[len] = c;
     }
+    std::fill(code.fast, code.fast + (1u << kFastBits), 0);
     for (unsigned s = 0; s < symbols; ++s) {
         const unsigned len = lengths[s];
         if (len == 0) continue;
+        code.sorted[offset[len]++] = uint16_t(s);
+        const unsigned c = next[len]++;
         unsigned reversed = 0;  // codes are sent most significant bit first
-        for (unsigned i = 0, c = next[len]++; i < len; ++i) reversed |= ((c >> i) & 1u) << (len - 1 - i);
-        for (size_t at = reversed; at < code.table.size(); at += size_t(1) << len) code.table[at] = uint16_t(s | len << 9);
+        for (unsigned i = 0; i < len; ++i) reversed |= ((c >> i) & 1u) << (len - 1 - i);
+        if (len <= kFastBits) {
+            for (unsigned at = reversed; at < (1u << kFastBits); at += 1u << len) code.fast[at] = uint16_t(s | len << 9);
+        } else {
+            code.fast[reversed & ((1u << kFastBits) - 1)] = kLonger;
+        }
     }
     return true;
 }
 
 // The next symbol, or -1 where the bits start no code.
 int decode(Bits& in, const Code& code) {
-    if (code.bits == 0) return -1;
-    const uint16_t e = code.table[in.peek(code.bits)];
+    const uint32_t ahead = in.peek(15);
+    const uint16_t e = code.fast[ahead & ((1u << kFastBits) - 1)];
     if (e == 0) return -1;
-    in.pos += e >> 9;
-    return e & 511;
+    if (e != kLonger) {
+        in.pos += e >> 9;
+        return e & 511;
+    }
+    // Canonical decoding: codes of length len are the count[len] values from first on.
+    unsigned c = 0, first = 0, index = 0;
+    for (unsigned len = 1; len < 16; ++len) {
+        c |= (ahead >> (len - 1)) & 1u;
+        if (c - first < code.count[len]) {
+            in.pos += len;
+            return code.sorted[index + c - first];
+        }
+        index += code.count[len];
+        first = (first + code.count[len]) << 1;
+        c <<= 1;
+    }
+    return -1;
 }
 
 // RFC 1951 §3.2.5: match lengths of symbols 257..285 and distances of codes 0..29.
@@ -94,9 +122,12 @@ struct Walk {
 
     std::string where() const { return strfmt("at byte %llu of the compressed pixel data", (unsigned long long)(in.pos >> 3)); }
 
-    std::string grew(uint64_t bytes) {
+    // Counts `bytes` more output; true once it is over the limit.
+    bool grew(uint64_t bytes) {
         out += bytes;
-        if (out <= max_output) return "";
+        return out > max_output;
+    }
+    std::string too_big() const {
         return strfmt("corrupt PNG: the compressed pixel data inflates to more than %llu bytes, more than the "
                       "image's size allows",
                       (unsigned long long)max_output);
@@ -108,7 +139,7 @@ struct Walk {
         if (in.past_end()) return "truncated PNG: the compressed pixel data ends inside a block header";
         if (len != (~nlen & 0xFFFFu)) return "corrupt PNG: a stored block's length check fails " + where();
         in.pos += uint64_t(len) * 8;
-        return grew(len);
+        return grew(len) ? too_big() : "";
     }
 
     // Symbols up to the end-of-block code.
@@ -118,8 +149,7 @@ struct Walk {
             const int sym = decode(in, literals);
             if (sym < 0) return "corrupt PNG: an undefined literal/length code " + where();
             if (sym < 256) {
-                const std::string big = grew(1);
-                if (!big.empty()) return big;
+                if (grew(1)) return too_big();
                 continue;
             }
             if (sym == 256) return "";
@@ -134,8 +164,7 @@ struct Walk {
             if (dist > out)
                 return strfmt("corrupt PNG: a match reaches %u bytes back, only %llu are decoded, %s", dist,
                               (unsigned long long)out, where().c_str());
-            const std::string big = grew(len);
-            if (!big.empty()) return big;
+            if (grew(len)) return too_big();
         }
     }
 
@@ -193,9 +222,9 @@ struct FixedCodes {
 
 } // namespace
 
-std::string deflate_fault(const uint8_t* data, size_t size, uint64_t max_output) {
+std::string deflate_fault(const uint8_t* data, size_t size, size_t start, uint64_t max_output) {
     static const FixedCodes fixed;
-    Walk w{Bits{data, size}, 0, max_output};
+    Walk w{Bits{data, size, uint64_t(start) * 8}, 0, max_output};
     for (bool last = false; !last;) {
         last = w.in.take(1) != 0;
         const unsigned type = w.in.take(2);

@@ -10,10 +10,11 @@
 
 namespace dd {
 
-// "" if the stream's blocks decode with defined codes only, every match refers to bytes
-// already produced, the final block ends inside the data and the output stays within
-// `max_output` bytes; otherwise what is wrong ("corrupt PNG: ..."), for the
-// caller's message. Bytes after the final block (zlib's checksum) are not read.
-std::string deflate_fault(const uint8_t* data, size_t size, uint64_t max_output);
+// The stream starts `start` bytes into `data` (after a zlib header); offsets in messages count
+// from `data`. "" if the stream's blocks decode with defined codes only, every match refers to
+// bytes already produced, the final block ends inside the data and the output stays within
+// `max_output` bytes; otherwise what is wrong ("corrupt PNG: ..."), for the caller's message.
+// Bytes after the final block (zlib's checksum) are not read.
+std::string deflate_fault(const uint8_t* data, size_t size, size_t start, uint64_t max_output);
 
 } // namespace dd

@@ -136,8 +136,6 @@ std::string scan_fault(const Bytes& b, size_t at, JpegState& st) {
     st.in_scan = true;
     st.scan_at = at;
     st.scan_mcus = scan_mcus(st, count, first_component);
-    // A restart marker after every interval but the last: stb stops decoding at the first one
-    // missing and leaves the rest of the image undecoded.
     st.restarts_needed = st.restart_interval && st.scan_mcus ? (st.scan_mcus - 1) / st.restart_interval : 0;
     st.restarts_seen = 0;
     return "";
@@ -169,7 +167,6 @@ struct PngHeader {
     uint32_t width = 0, height = 0;
     unsigned channels = 0, depth = 0;  // 0: no usable IHDR (stb then refuses the file)
     bool interlaced = false;
-    bool raw_deflate = false;  // Apple's CgBI files: deflate without the zlib header
 };
 
 PngHeader read_png_header(const uint8_t* b) {
@@ -203,12 +200,12 @@ uint64_t png_raw_size(const PngHeader& h) {
 }
 
 // The inflated data may run somewhat longer than the image needs (stb accepts trailing bytes,
-// which some encoders write), not without bound.
-std::string pixel_data_fault(const PngHeader& h, const std::vector<uint8_t>& data) {
-    const size_t header_bytes = h.raw_deflate ? 0 : 2;
+// which some encoders write), not without bound. Apple's CgBI files carry deflate without the
+// zlib header.
+std::string pixel_data_fault(const PngHeader& h, bool cgbi, const std::vector<uint8_t>& data) {
+    const size_t header_bytes = cgbi ? 0 : 2;
     if (h.channels == 0 || data.size() < header_bytes) return "";  // stb says what is wrong
-    const uint64_t needed = png_raw_size(h);
-    return deflate_fault(data.data() + header_bytes, data.size() - header_bytes, 2 * needed + 65536);
+    return deflate_fault(data.data(), data.size(), header_bytes, 2 * png_raw_size(h) + 65536);
 }
 
 } // namespace
@@ -266,6 +263,7 @@ std::string jpeg_fault(const uint8_t* d, size_t n) {
 std::string png_fault(const uint8_t* d, size_t n) {
     if (!is_png(d, n)) return "";
     PngHeader header;
+    bool cgbi = false;                // stb takes a CgBI chunk anywhere before IEND
     std::vector<uint8_t> pixel_data;  // the IDAT chunks' data, one zlib stream
     size_t pos = 8;
     while (pos < n) {
@@ -277,10 +275,10 @@ std::string png_fault(const uint8_t* d, size_t n) {
         const uint8_t* type = d + pos + 4;
         const uint8_t* body = d + pos + 8;
         if (std::memcmp(type, "IHDR", 4) == 0 && len == 13) header = read_png_header(body);
-        if (std::memcmp(type, "CgBI", 4) == 0) header.raw_deflate = true;
+        if (std::memcmp(type, "CgBI", 4) == 0) cgbi = true;
         if (std::memcmp(type, "IDAT", 4) == 0) pixel_data.insert(pixel_data.end(), body, body + len);
         pos += 12 + size_t(len);
-        if (std::memcmp(type, "IEND", 4) == 0) return pixel_data_fault(header, pixel_data);
+        if (std::memcmp(type, "IEND", 4) == 0) return pixel_data_fault(header, cgbi, pixel_data);
     }
     return "truncated PNG: no IEND chunk";
 }

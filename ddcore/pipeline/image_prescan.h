@@ -17,8 +17,10 @@ bool is_png(const uint8_t* d, size_t n);
 //  * every scan uses only Huffman and quantisation tables defined before it (stb would read
 //    uninitialised ones);
 //  * under a restart interval (DRI), a scan's data holds a restart marker after every interval
-//    but the last (stb stops at the first one missing and returns the rest undecoded; with
-//    the count right but a marker misplaced, stb's next marker read fails instead);
+//    but the last (stb stops at the first one missing and returns the rest undecoded). With
+//    the count right but a marker misplaced, stb either fails at its next marker or, for a
+//    marker that comes early, decodes zeros for the rest of that interval: wrong pixels, but
+//    the same every run;
 //  * an end-of-image marker follows the last scan (stb decodes a cut-off scan as grey), and
 //    by then a scan has decoded every component of the frame (stb would hand out the
 //    uninitialised planes as pixels).

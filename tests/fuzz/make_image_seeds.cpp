@@ -1,8 +1,8 @@
 // Writes a small seed corpus for fuzz_image (first byte = the reader, as fuzz_image.cpp
 // dispatches): 8-bit RGB and 16-bit grey PNGs from our writers, compressed and stored, and the
 // files of tests/data/images (JPEGs: baseline, progressive, with restart markers and with them
-// cut out, two the fuzzer found; PNGs: one it found, two decompression bombs; scripts/fuzz.sh
-// runs from the repository root).
+// cut out, two the fuzzer found; PNGs: one it found, two decompression bombs, two Apple CgBI
+// files; scripts/fuzz.sh runs from the repository root).
 #include <cstdint>
 #include <cstdio>
 #include <fstream>
@@ -37,7 +37,8 @@ int main(int argc, char** argv) {
     std::remove(tmp.c_str());
     for (const char* name : {"baseline_422.jpg", "progressive_420.jpg", "progressive_grey.jpg", "restart_420.jpg",
                              "restart_progressive.jpg", "restart_missing.jpg", "huffman_overflow.jpg",
-                             "fill_before_soi.jpg", "png_distance_31.png", "png_bomb.png", "png_bomb_interlaced.png"}) {
+                             "fill_before_soi.jpg", "png_distance_31.png", "png_bomb.png", "png_bomb_interlaced.png",
+                             "cgbi_valid.png", "cgbi_distance_30.png"}) {
         const std::string src = std::string("tests/data/images/") + name;
         std::ifstream in(src, std::ios::binary);
         if (!in) {
