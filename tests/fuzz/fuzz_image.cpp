@@ -13,8 +13,7 @@
 
 namespace {
 
-// Decodes with the decoder's buffers filled with 0x00, then with 0xA5: the same pixels both
-// times, or some of them are memory that no decoding step wrote.
+// Decodes with the decoder's buffers filled with 0x00, then with 0xA5 (see above).
 template <class Image, class Pixels>
 void decode_twice(Image (*decode)(const uint8_t*, size_t, const std::string&), Pixels Image::*pixels,
                   size_t channels, const uint8_t* body, size_t n) {
