@@ -32,11 +32,11 @@ struct JpegState {
     // For the restart check: the frame's size and sampling factors, the interval in force.
     unsigned width = 0, height = 0, h[4] = {}, v[4] = {}, h_max = 0, v_max = 0;
     unsigned restart_interval = 0;  // MCUs between restart markers (DRI); 0: none
-    // The scan whose entropy-coded data the walk is in: where it starts, the restart markers
-    // its MCUs need and those seen so far.
+    // The scan whose entropy-coded data the walk is in: where it starts, its MCUs and the
+    // restart markers seen so far.
     bool in_scan = false;
     size_t scan_at = 0;
-    unsigned long scan_mcus = 0, restarts_needed = 0, restarts_seen = 0;
+    unsigned long scan_mcus = 0, restarts_seen = 0;
 };
 
 // DHT at `at` (its marker), tables read on while the length field says bytes remain, as stb
@@ -136,7 +136,6 @@ std::string scan_fault(const Bytes& b, size_t at, JpegState& st) {
     st.in_scan = true;
     st.scan_at = at;
     st.scan_mcus = scan_mcus(st, count, first_component);
-    st.restarts_needed = st.restart_interval && st.scan_mcus ? (st.scan_mcus - 1) / st.restart_interval : 0;
     st.restarts_seen = 0;
     return "";
 }
@@ -145,10 +144,12 @@ std::string scan_fault(const Bytes& b, size_t at, JpegState& st) {
 std::string restart_fault(JpegState& st) {
     if (!st.in_scan) return "";
     st.in_scan = false;
-    if (st.restarts_seen >= st.restarts_needed) return "";
+    // A marker after every interval but the last (no DRI segment can come inside a scan).
+    const unsigned long needed = st.restart_interval && st.scan_mcus ? (st.scan_mcus - 1) / st.restart_interval : 0;
+    if (st.restarts_seen >= needed) return "";
     return strfmt("corrupt JPEG (the scan at offset %zu has %lu restart markers; its %lu MCUs at a restart interval "
                   "of %u need %lu)",
-                  st.scan_at, st.restarts_seen, st.scan_mcus, st.restart_interval, st.restarts_needed);
+                  st.scan_at, st.restarts_seen, st.scan_mcus, st.restart_interval, needed);
 }
 
 // At the end-of-image marker: stb hands out its planes uninitialised where no scan wrote them.
@@ -231,8 +232,9 @@ std::string jpeg_fault(const uint8_t* d, size_t n) {
             ++pos;
             continue;
         }
-        if (m == 0x00 || m == 0x01 || (m >= 0xD0 && m <= 0xD8)) {  // stuffed zero, TEM, RSTn, SOI
-            if (m >= 0xD0 && m <= 0xD7 && st.in_scan) ++st.restarts_seen;
+        const bool restart = m >= 0xD0 && m <= 0xD7;
+        if (m == 0x00 || m == 0x01 || restart || m == 0xD8) {  // stuffed zero, TEM, RSTn, SOI
+            if (restart && st.in_scan) ++st.restarts_seen;
             pos += 2;
             continue;
         }
