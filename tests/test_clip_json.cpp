@@ -88,8 +88,8 @@ TEST_CASE("clip.json: a valid clip") {
     CHECK(c.images[1].pose[3] == 0.5f);
     CHECK(c.images[0].convention == PoseConvention::CamToWorld);
     CHECK(c.images[2].convention == PoseConvention::WorldToCam);
-    CHECK(c.images[0].name == "CAM_A/a0");
-    CHECK(c.images[3].name == "CAM_B/b1");
+    CHECK(c.images[0].name == "img/a0");  // the image path without its extension
+    CHECK(c.images[3].name == "img/b1");
     CHECK(c.images[2].name == "custom/name");
     REQUIRE(c.lidar.size() == 2);
     CHECK(c.lidar[1].present);
@@ -226,11 +226,23 @@ TEST_CASE("clip.json: views, K, pose, convention, names") {
     j["frames"][0]["views"][0]["convention"] = "camera_to_world";
     f.expect(j, "frames[0].views[0].convention: expected \"cam_to_world\" or \"world_to_cam\", got \"camera_to_world\"");
     j = f.clip;
-    j["frames"][1]["views"][1]["name"] = "CAM_A/a0";
-    f.expect(j, "frames[1].views[1]: output name \"CAM_A/a0\" is also used by frames[0].views[0] (names must be unique; "
+    j["frames"][1]["views"][1]["name"] = "img/a0";  // frames[0].views[0]'s default: its image path, no extension
+    f.expect(j, "frames[1].views[1]: output name \"img/a0\" is also used by frames[0].views[0] (names must be unique; "
                 "set \"name\")");
     j["frames"][1]["views"][1]["name"] = "../up";
-    f.expect(j, "frames[1].views[1].name: \"../up\" must be a relative path without \"..\" (it names output files)");
+    f.expect(j, "frames[1].views[1].name: \"../up\" must be a plain relative path (no \"..\", \".\" or empty parts; it names output files)");
+    j["frames"][1]["views"][1]["name"] = "a/./b";
+    f.expect(j, "frames[1].views[1].name: \"a/./b\" must be a plain relative path (no \"..\", \".\" or empty parts; it names output files)");
+    j["frames"][1]["views"][1]["name"] = std::string("a\0b", 3);
+    f.expect(j, "frames[1].views[1].name: contains a NUL character (\\u0000)");
+    j = f.clip;
+    j["frames"][0]["views"][0]["image"] = std::string("img/a0.png\0.jpg", 15);
+    f.expect(j, "frames[0].views[0].image: contains a NUL character (\\u0000)");
+    j = f.clip;
+    j["frames"][0]["views"][0]["image"] = f.dir / "img/a0.png";  // absolute: the default is camera/file name
+    j["cameras"][0] = "..";
+    f.expect(j, "frames[0].views[0]: the default output name \"../a0\" (camera/image file name) is not a plain relative "
+                "path; set \"name\"");
 }
 
 TEST_CASE("clip.json: image files") {

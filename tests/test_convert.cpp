@@ -426,6 +426,51 @@ TEST_CASE("convert: q8_0 output types, and dd-quantize gives the same bytes from
     CHECK(!exists(rq.out));
 }
 
+TEST_CASE("convert and requantize never write over one of their inputs, however it is spelled") {
+    TempDir dir;
+    const std::string cfg = fixture("drivingdepth-tiny", "config.json");
+    std::filesystem::copy_file(fixture("drivingdepth-tiny", "model.safetensors"), dir.file("m.safetensors"));
+    std::filesystem::copy_file(cfg, dir.file("config.json"));
+    const auto before = read_bytes(dir.file("m.safetensors"));
+
+    // The input named another way, and the config.json found beside it.
+    ConvertOptions o = options(dir.file("m.safetensors"), "", dir.path + "/./m.safetensors");
+    CHECK_THROWS_WITH(convert_quiet(o), (dir.path + "/./m.safetensors: the output would overwrite an input (" +
+                                         dir.file("m.safetensors") + ")").c_str());
+    o.out = dir.file("config.json");
+    CHECK_THROWS_WITH(convert_quiet(o), (dir.file("config.json") + ": the output would overwrite an input (" +
+                                         dir.path + "/config.json)").c_str());
+    CHECK(read_bytes(dir.file("m.safetensors")) == before);
+    CHECK(read_bytes(dir.file("config.json")) == read_bytes(cfg));
+
+    // A missing or wrong input is named as such, not as a missing config.
+    o = options(dir.file("none.safetensors"), "", dir.file("o.gguf"));
+    CHECK_THROWS_WITH(convert_quiet(o), (dir.file("none.safetensors") + ": cannot open: No such file or directory").c_str());
+    o.input = dir.path;
+    CHECK_THROWS_WITH(convert_quiet(o), (dir.path + ": is a folder; expected a .safetensors checkpoint file").c_str());
+    CHECK(!exists(dir.file("o.gguf")));
+
+    // dd-quantize: the input through a link, and a link as the output (written through).
+    o = options(dir.file("m.safetensors"), "", dir.file("f32.gguf"));
+    convert_quiet(o);
+    std::filesystem::create_symlink("f32.gguf", dir.file("alias.gguf"));
+    RequantizeOptions rq;
+    rq.in = dir.file("alias.gguf");
+    rq.out = dir.file("f32.gguf");
+    rq.type = DType::Q8_0;
+    rq.log = nullptr;
+    CHECK_THROWS_WITH(requantize_model(rq), (dir.file("f32.gguf") + ": the output would overwrite the input").c_str());
+    rq.in = dir.file("f32.gguf");
+    rq.out = dir.file("q8.gguf");
+    std::filesystem::create_symlink("q8-target.gguf", dir.file("q8.gguf"));
+    CHECK_THROWS_WITH(requantize_model(rq),
+                      (dir.file("q8.gguf") + ": is a link to a missing file; refusing to write through it").c_str());
+    write_bytes(dir.file("q8-target.gguf"), {1, 2, 3});
+    requantize_model(rq);
+    CHECK(std::filesystem::is_symlink(dir.file("q8.gguf")));
+    CHECK(GgufFile::open(dir.file("q8-target.gguf"))->get_str("drivingdepth.file_type") == "q8_0");
+}
+
 TEST_CASE("convert: --random writes every real shape with finite, deterministic values") {
     TempDir dir;
     const std::string cfg = fixture("drivingdepth-tiny", "config.json");

@@ -10,6 +10,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <string>
 #include <vector>
@@ -212,4 +213,62 @@ TEST_CASE("dd-run bad input: one clear message naming file and field, exit 2 or 
     std::string out;
     CHECK(ddtest::run_command(ddtest::tool("dd-run") + " --bogus", &out) == 2);
     CHECK(out.find("unknown option '--bogus'") != std::string::npos);
+}
+
+TEST_CASE("dd-run replaces only an output folder it wrote, and never one that holds an input") {
+    const ddtest::TempDir scratch("dd-run-test");
+    const std::string& dir = scratch.path;
+    write_tiny_clip(dir);
+    const std::string run = ddtest::tool("dd-run") + " " + dir + "/clip.json --quiet --threads 2 --model " + tiny_model();
+    auto expect = [&](const std::string& extra, int code, const std::string& msg) {
+        std::string out;
+        const int rc = ddtest::run_command(run + " " + extra, &out);
+        INFO(extra << "\n" << out);
+        CHECK(rc == code);
+        CHECK(out == msg + "\n");
+    };
+    const std::string reads = ", which this run reads; dd-run replaces its output folder as a whole, so choose another --out";
+    expect("--out " + dir, 2, "dd-run: " + dir + ": the output folder holds " + dir + "/clip.json" + reads);
+    expect("--out " + dir + "/..", 2, "dd-run: " + dir + "/..: the output folder holds " + dir + "/clip.json" + reads);
+    ddtest::write_text(dir + "/notes.txt", "keep me");
+    expect("--out " + dir + "/notes.txt", 2,
+           "dd-run: " + dir + "/notes.txt: exists and is not a folder; --out names the folder dd-run writes (and replaces)");
+    expect("--out " + dir + "/notes.txt/sub", 2,
+           "dd-run: " + dir + "/notes.txt/sub: cannot create the output folder: " + dir + "/notes.txt is not a folder");
+    std::filesystem::create_directories(dir + "/mine");
+    ddtest::write_text(dir + "/mine/notes.txt", "keep me");
+    expect("--out " + dir + "/mine", 2,
+           "dd-run: " + dir + "/mine: the folder exists and holds files dd-run did not write (no dd-run summary.json); "
+           "dd-run replaces its output folder as a whole, so choose a new or empty folder, or remove this one");
+    CHECK(ddtest::read_bytes(dir + "/mine/notes.txt").size() == 7);
+    CHECK(ddtest::read_bytes(dir + "/notes.txt").size() == 7);
+
+    // A new folder (with a trailing slash), then the same folder again: replaced.
+    std::string out;
+    REQUIRE(ddtest::run_command(run + " --out " + dir + "/res/", &out) == 0);
+    CHECK(std::filesystem::exists(dir + "/res/summary.json"));
+    ddtest::write_text(dir + "/res/stale.txt", "from before");
+    REQUIRE(ddtest::run_command(run + " --out " + dir + "/res", &out) == 0);
+    CHECK(std::filesystem::exists(dir + "/res/summary.json"));
+    CHECK(!std::filesystem::exists(dir + "/res/stale.txt"));
+    for (const auto& e : std::filesystem::directory_iterator(dir))
+        CHECK_MESSAGE(e.path().filename().string().find(".partial") == std::string::npos, e.path());
+
+    // Two clips that would share a sub-folder are refused before anything runs.
+    std::filesystem::create_directories(dir + "/b");
+    std::filesystem::copy_file(dir + "/clip.json", dir + "/b/clip.json");
+    CHECK(ddtest::run_command(ddtest::tool("dd-run") + " " + dir + "/clip.json " + dir + "/b/clip.json --quiet --out " +
+                                  dir + "/two --model " + tiny_model(), &out) == 2);
+    CHECK(out == "dd-run: " + dir + "/clip.json and " + dir + "/b/clip.json would both write to " + dir +
+                     "/two/clip (with several clips each gets a sub-folder named after its file); rename one, or run "
+                     "them separately\n");
+    CHECK(!std::filesystem::exists(dir + "/two"));
+
+    // With --json the one error line is a JSON event.
+    CHECK(ddtest::run_command(ddtest::tool("dd-run") + " " + dir + "/clip.json --json --out " + dir + " --model " + tiny_model(),
+                              &out) == 2);
+    const std::string last = out.substr(out.rfind('\n', out.size() - 2) + 1);
+    const json ev = json::parse(last);
+    CHECK(ev["event"] == "error");
+    CHECK(ev["message"] == dir + ": the output folder holds " + dir + "/clip.json" + reads);
 }

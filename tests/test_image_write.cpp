@@ -2,6 +2,8 @@
 // compiled into this test), 8-bit gray / RGB round trips, checksums, atomic writes.
 #include <doctest/doctest.h>
 
+#include <sys/stat.h>
+
 #include <cstdint>
 #include <filesystem>
 #include <random>
@@ -157,4 +159,27 @@ TEST_CASE("image_write: errors name the file and leave nothing behind") {
     }
     CHECK(!std::filesystem::exists(dir.file("partial.bin.tmp")));
     CHECK(!std::filesystem::exists(dir.file("partial.bin")));
+}
+
+TEST_CASE("AtomicFile: a link is written through; a directory, pipe or dangling link is refused") {
+    TempDir dir;
+    write_file_atomic(dir.file("target.bin"), "old", 3);
+    std::filesystem::create_symlink("target.bin", dir.file("link.bin"));
+    write_file_atomic(dir.file("link.bin"), "new!", 4);
+    CHECK(std::filesystem::is_symlink(dir.file("link.bin")));
+    CHECK(std::filesystem::file_size(dir.file("target.bin")) == 4);
+    CHECK(!std::filesystem::exists(dir.file("target.bin.tmp")));
+
+    std::filesystem::create_directories(dir.file("folder.bin"));
+    CHECK_THROWS_WITH_AS(write_file_atomic(dir.file("folder.bin"), "x", 1),
+                         (dir.file("folder.bin") + ": exists and is not a regular file (a directory); refusing to replace it").c_str(),
+                         Error);
+    REQUIRE(mkfifo(dir.file("pipe.bin").c_str(), 0600) == 0);
+    CHECK_THROWS_WITH_AS(write_file_atomic(dir.file("pipe.bin"), "x", 1),
+                         (dir.file("pipe.bin") + ": exists and is not a regular file (a device, pipe or socket); refusing to replace it").c_str(),
+                         Error);
+    std::filesystem::create_symlink("nowhere.bin", dir.file("dangling.bin"));
+    CHECK_THROWS_WITH_AS(write_file_atomic(dir.file("dangling.bin"), "x", 1),
+                         (dir.file("dangling.bin") + ": is a link to a missing file; refusing to write through it").c_str(), Error);
+    CHECK(std::filesystem::is_symlink(dir.file("dangling.bin")));
 }

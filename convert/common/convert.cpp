@@ -2,6 +2,9 @@
 
 #include <sys/stat.h>
 
+#include <cerrno>
+#include <cstring>
+
 #include <memory>
 #include <set>
 
@@ -11,6 +14,7 @@
 #include "presets.h"
 #include "sha256.h"
 #include "tensor/error.h"
+#include "tensor/file_target.h"
 #include "tensor/gguf.h"
 #include "tensor_inventory.h"
 #include "tensor_stream.h"
@@ -32,12 +36,22 @@ std::string dir_of(const std::string& p) {
 
 struct Resolved {
     ModelConfig mc;
-    std::string source;  // where the hyper-parameters came from, for messages
+    std::string source;       // where the hyper-parameters came from, for messages
+    std::string config_file;  // the config.json read, if any
 };
+
+// A checkpoint path that names no readable file is reported as such, before anything is
+// guessed from it (such as a config.json beside it).
+void check_input_file(const std::string& p) {
+    struct stat st;
+    if (::stat(p.c_str(), &st) != 0) fail("%s: cannot open: %s", p.c_str(), std::strerror(errno));
+    if (S_ISDIR(st.st_mode)) fail("%s: is a folder; expected a .safetensors checkpoint file", p.c_str());
+    if (!S_ISREG(st.st_mode)) fail("%s: not a regular file; expected a .safetensors checkpoint file", p.c_str());
+}
 
 Resolved resolve_hparams(const ConvertOptions& o) {
     if (!o.config.empty() && !o.preset.empty()) fail("--config and --preset are alternatives; give one");
-    if (!o.preset.empty()) return {{preset_hparams(o.preset), o.preset}, "preset " + o.preset};
+    if (!o.preset.empty()) return {{preset_hparams(o.preset), o.preset}, "preset " + o.preset, ""};
     std::string cfg = o.config;
     if (cfg.empty() && !o.random) {
         const std::string guess = dir_of(o.input) + "/config.json";
@@ -49,7 +63,7 @@ Resolved resolve_hparams(const ConvertOptions& o) {
         fail("%s: no hyper-parameters: pass --config CONFIG.json or --preset NAME (%s)",
              o.random ? "--random" : o.input.c_str(), list.c_str());
     }
-    return {config_from_file(cfg), cfg};
+    return {config_from_file(cfg), cfg, cfg};
 }
 
 size_t count_with_prefix(const Checkpoint& ck, const std::string& gguf_prefix) {
@@ -151,16 +165,23 @@ void check_against(const std::vector<TensorSpec>& specs, const Checkpoint& ck, c
 ConvertReport convert_model(const ConvertOptions& o) {
     if (o.out.empty() && !o.dry_run) fail("no output file: pass --out OUT.gguf");
     if (!o.random && o.input.empty()) fail("no input checkpoint given");
+    std::vector<std::string> paths;  // the checkpoint parts, in order
+    if (!o.random) {
+        paths.push_back(o.input);
+        paths.insert(paths.end(), o.merges.begin(), o.merges.end());
+        for (const std::string& p : paths) check_input_file(p);
+    }
     ConvertReport r;
     Resolved res = resolve_hparams(o);
     HParams& hp = res.mc.hp;
+    std::vector<std::string> read = paths;
+    if (!res.config_file.empty()) read.push_back(res.config_file);
+    for (const std::string& p : read)
+        if (!o.out.empty() && (p == o.out || same_file(p, o.out)))
+            fail("%s: the output would overwrite an input (%s)", o.out.c_str(), p.c_str());
 
     std::unique_ptr<Checkpoint> ck;
     if (!o.random) {
-        std::vector<std::string> paths{o.input};
-        paths.insert(paths.end(), o.merges.begin(), o.merges.end());
-        for (const std::string& p : paths)
-            if (p == o.out) fail("%s: the output would overwrite an input", o.out.c_str());
         ck = std::make_unique<Checkpoint>(paths);
         reconcile_parts(hp, *ck, r, o.log);
     }

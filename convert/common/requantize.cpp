@@ -4,6 +4,7 @@
 
 #include "model/hparams.h"
 #include "tensor/error.h"
+#include "tensor/file_target.h"
 #include "tensor/gguf.h"
 #include "tensor/quant.h"
 #include "tensor_stream.h"
@@ -11,7 +12,7 @@
 namespace dd {
 
 TypeSummary requantize_model(const RequantizeOptions& o) {
-    if (o.in == o.out) fail("%s: the output would overwrite the input", o.out.c_str());
+    if (o.in == o.out || same_file(o.in, o.out)) fail("%s: the output would overwrite the input", o.out.c_str());
     std::unique_ptr<GgufFile> in = GgufFile::open(o.in);
     read_hparams(*in);  // refuses files that are not complete drivingdepth models
 

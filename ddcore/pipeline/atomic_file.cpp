@@ -6,15 +6,16 @@
 #include <system_error>
 
 #include "tensor/error.h"
+#include "tensor/file_target.h"
 
 namespace dd {
 
-AtomicFile::AtomicFile(const std::string& path) : path_(path), tmp_(path + ".tmp") {
-    const std::filesystem::path parent = std::filesystem::path(path).parent_path();
+AtomicFile::AtomicFile(const std::string& path) : path_(replacement_target(path)), tmp_(path_ + ".tmp") {
+    const std::filesystem::path parent = std::filesystem::path(path_).parent_path();
     if (!parent.empty()) {
         std::error_code ec;
         std::filesystem::create_directories(parent, ec);
-        if (ec) fail("%s: cannot create directory %s (%s)", path.c_str(), parent.c_str(), ec.message().c_str());
+        if (ec) fail("%s: cannot create directory %s (%s)", path_.c_str(), parent.c_str(), ec.message().c_str());
     }
     f_ = std::fopen(tmp_.c_str(), "wb");
     if (!f_) fail("%s: cannot open for writing (%s)", tmp_.c_str(), std::strerror(errno));

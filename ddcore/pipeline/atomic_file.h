@@ -1,6 +1,8 @@
 // Output files appear whole or not at all: bytes go to "<path>.tmp" and are renamed onto
 // `path` only by commit(). A writer that throws (or is destroyed uncommitted) removes the
 // temporary, so a failed run never leaves a half-written output behind.
+// A symbolic link as `path` is written through and anything else that is not a regular file is
+// refused (tensor/file_target.h).
 #pragma once
 #include <cstddef>
 #include <cstdio>
@@ -11,7 +13,8 @@ namespace dd {
 
 class AtomicFile {
 public:
-    // Creates the parent directories of `path` and opens "<path>.tmp"; dd::Error on failure.
+    // Creates the parent directories of `path` and opens "<path>.tmp" (beside a link's target);
+    // dd::Error on failure.
     explicit AtomicFile(const std::string& path);
     ~AtomicFile();  // removes the temporary unless committed
     AtomicFile(const AtomicFile&) = delete;
@@ -19,7 +22,7 @@ public:
 
     void write(const void* data, size_t size);  // dd::Error naming the file on a short write
     void commit();                              // flush, close, rename onto the final name
-    const std::string& path() const { return path_; }
+    const std::string& path() const { return path_; }  // the file replaced (a link resolved)
 
 private:
     std::string path_, tmp_;

@@ -71,6 +71,8 @@ std::string get_string(const Ctx& c, const json& j, const std::string& path) {
     if (!j.is_string()) c.err(path, std::string("expected a string, got ") + j.type_name());
     const std::string s = j.get<std::string>();
     if (s.empty()) c.err(path, "must not be empty");
+    // A NUL would silently cut a path short (and names output files).
+    if (s.find('\0') != std::string::npos) c.err(path, "contains a NUL character (\\u0000)");
     return s;
 }
 
@@ -137,11 +139,12 @@ struct LidarSpec {
     PointFormat format = PointFormat::NuscenesPcdBin;
 };
 
+// An output name is a relative path of plain components: no "..", ".", empty part or backslash.
 bool safe_name(const std::string& n) {
     const std::filesystem::path p(n);
     if (n.empty() || p.is_absolute() || n.find('\\') != std::string::npos) return false;
     for (const auto& part : p)
-        if (part == "..") return false;
+        if (part == ".." || part == "." || part.empty()) return false;
     return true;
 }
 
@@ -250,9 +253,16 @@ RawClip load_clip_json(const std::string& path, const ClipLoadOptions& options, 
             if (const json* j = optional(vj, "name")) {
                 rv.name = get_string(c, *j, child(vp, "name"));
                 if (!safe_name(rv.name))
-                    c.err(child(vp, "name"), "\"" + rv.name + "\" must be a relative path without \"..\" (it names output files)");
+                    c.err(child(vp, "name"), "\"" + rv.name + "\" must be a plain relative path (no \"..\", \".\" or empty parts; it names output files)");
             } else {
-                rv.name = clip.camera_names[size_t(v)] + "/" + std::filesystem::path(sp.image_rel).stem().string();
+                // The image path without its extension, as upstream's saver names outputs; an
+                // absolute or "../" path gives camera/file name instead.
+                const std::filesystem::path img(sp.image_rel);
+                rv.name = (img.parent_path() / img.stem()).string();
+                if (!safe_name(rv.name)) rv.name = clip.camera_names[size_t(v)] + "/" + img.stem().string();
+                if (!safe_name(rv.name))
+                    c.err(vp, "the default output name \"" + rv.name +
+                                  "\" (camera/image file name) is not a plain relative path; set \"name\"");
             }
             const auto [it, fresh] = names.emplace(rv.name, vp);
             if (!fresh)
@@ -362,9 +372,11 @@ RawClip load_clip_json(const std::string& path, const ClipLoadOptions& options, 
         info->model = model;
         info->image_rel.clear();
         info->image_paths.clear();
+        info->sparse_depth_paths.clear();
         for (const ViewSpec& sp : specs) {
             info->image_rel.push_back(sp.image_rel);
             info->image_paths.push_back(sp.image);
+            info->sparse_depth_paths.push_back(sp.depth_path);
         }
         info->lidar_paths.assign(T, "");
         if (options.lidar)

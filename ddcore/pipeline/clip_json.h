@@ -24,6 +24,7 @@ struct ClipJsonInfo {
     std::vector<std::string> image_rel;    // S image paths as written (frame-major)
     std::vector<std::string> image_paths;  // S image paths resolved
     std::vector<std::string> lidar_paths;  // per frame: the point cloud resolved, empty where none
+    std::vector<std::string> sparse_depth_paths;  // S: the view's sparse depth map resolved, empty where none
 };
 
 RawClip load_clip_json(const std::string& path);

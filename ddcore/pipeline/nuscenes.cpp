@@ -1,14 +1,13 @@
 #include "pipeline/nuscenes.h"
 
 #include <algorithm>
-#include <cerrno>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
-#include <fstream>
 #include <map>
 #include <nlohmann/json.hpp>
 
+#include "pipeline/atomic_file.h"
 #include "pipeline/file_util.h"
 #include "pipeline/geometry.h"
 #include "tensor/error.h"
@@ -123,23 +122,6 @@ void pretty(const json& j, int indent, std::string& out) {
         out += j.dump();
     }
 }
-
-void write_atomic(const std::string& path, const std::string& text) {
-    const std::string tmp = path + ".tmp";
-    {
-        std::ofstream f(tmp, std::ios::binary);
-        f << text;
-        if (!f) fail("cannot write \"%s\": %s", tmp.c_str(), std::strerror(errno));
-    }
-    if (std::rename(tmp.c_str(), path.c_str()) != 0) {
-        std::remove(tmp.c_str());
-        fail("cannot rename \"%s\" to \"%s\": %s", tmp.c_str(), path.c_str(), std::strerror(errno));
-    }
-}
-
-} // namespace
-
-namespace {
 
 NuscenesResult write_clips(const std::string& dataroot, const std::string& out_dir, const NuscenesOptions& opt) {
     if (opt.num_frames < 1 || opt.stride < 1 || opt.interval < 1)
@@ -266,7 +248,8 @@ NuscenesResult write_clips(const std::string& dataroot, const std::string& out_d
         const std::string path = (fs::path(out_dir) / (c.scene_name + stem)).string();
         std::string text;
         pretty(clip, 0, text);
-        write_atomic(path, text + "\n");
+        const std::string file = text + "\n";
+        write_file_atomic(path, file.data(), file.size());
         res.files.push_back(path);
     }
     return res;

@@ -204,6 +204,7 @@ public:
     size_t n_tensors() const;
 
     // Writes `path + ".tmp"`, then renames it to `path`; on any error the temporary is removed.
+    // A link as `path` is written through; a directory or device there is refused (file_target.h).
     void write(const std::string& path) const;
 
 private:

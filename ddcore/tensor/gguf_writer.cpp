@@ -10,6 +10,7 @@
 #include <type_traits>
 
 #include "error.h"
+#include "file_target.h"
 #include "gguf_format.h"
 
 namespace dd {
@@ -211,7 +212,8 @@ void GgufWriter::add_tensor_impl(const std::string& name, DType type, int n_dims
 
 // ---- output -----------------------------------------------------------------------------
 
-void GgufWriter::write(const std::string& path) const {
+void GgufWriter::write(const std::string& requested) const {
+    const std::string path = replacement_target(requested);
     const std::string tmp = path + ".tmp";
     FILE* f = std::fopen(tmp.c_str(), "wb");
     if (!f) fail("%s: cannot create %s: %s", path.c_str(), tmp.c_str(), std::strerror(errno));

@@ -16,6 +16,7 @@
 #include "api/raw_clip_bridge.h"
 #include "cli_args.h"
 #include "dd.h"
+#include "out_folder.h"
 #include "outputs.h"
 #include "pipeline/clip_json.h"
 #include "progress.h"
@@ -46,7 +47,8 @@ void usage(FILE* f) {
         "Metric depth for every view of each clip (docs/clip-json.md describes clip.json).\n"
         "  --model F      GGUF model (default: the clip's \"model\", else the best file in gguf-weights/)\n"
         "  --out DIR      output folder (default: dd-out/ beside the clip.json; with several clips,\n"
-        "                 one sub-folder per clip)\n"
+        "                 one sub-folder per clip). It is replaced as a whole when the clip is done,\n"
+        "                 so it must be new, empty or an earlier dd-run output\n"
         "  --backend B    auto|cpu|cuda (default auto: cuda when this build has it and a GPU is\n"
         "                 present, else cpu)\n"
         "  --precision P  auto|f32|bf16|f16 (default auto: f32 on the CPU, bf16 on CUDA as the\n"
@@ -65,11 +67,6 @@ void usage(FILE* f) {
 bool is_dir(const std::string& p) {
     struct stat st{};
     return stat(p.c_str(), &st) == 0 && S_ISDIR(st.st_mode);
-}
-
-bool exists(const std::string& p) {
-    struct stat st{};
-    return stat(p.c_str(), &st) == 0;
 }
 
 std::string dirname_of(const std::string& p) {
@@ -135,21 +132,6 @@ std::string find_default_model() {
     return best;
 }
 
-void remove_tree(const std::string& p) {
-    if (is_dir(p)) {
-        if (DIR* d = opendir(p.c_str())) {
-            while (dirent* e = readdir(d)) {
-                const std::string n = e->d_name;
-                if (n != "." && n != "..") remove_tree(p + "/" + n);
-            }
-            closedir(d);
-        }
-        rmdir(p.c_str());
-    } else {
-        unlink(p.c_str());
-    }
-}
-
 int exit_for(dd_status s) {
     switch (s) {
     case DD_OK: return kOk;
@@ -169,6 +151,15 @@ struct ProgressBridge {
     }
 };
 
+// Every file a run of this clip reads, none of which its output folder may hold.
+std::vector<std::string> files_read(const dd::ClipJsonInfo& info, const RunContext& base) {
+    std::vector<std::string> files = {info.path, base.model_path};
+    files.insert(files.end(), info.image_paths.begin(), info.image_paths.end());
+    files.insert(files.end(), info.lidar_paths.begin(), info.lidar_paths.end());
+    files.insert(files.end(), info.sparse_depth_paths.begin(), info.sparse_depth_paths.end());
+    return files;
+}
+
 int run_one(const std::string& clip_path, const std::string& out_dir, dd_model* model, const RunContext& base,
             const Options& o, Progress& progress) {
     dd::ClipJsonInfo info;
@@ -178,8 +169,9 @@ int run_one(const std::string& clip_path, const std::string& out_dir, dd_model* 
     try {
         raw = dd::load_clip_json(clip_path, lo, &info);
         if (o.lidar_keep < 1.0) keep_lidar_fraction(raw, o.lidar_keep, o.seed);
+        check_out_folder(out_dir, files_read(info, base));
     } catch (const dd::Error& e) {
-        std::fprintf(stderr, "dd-run: %s\n", e.what());
+        progress.error(e.what());
         return kBadInput;
     }
     CClip c = to_c_clip(raw);
@@ -191,30 +183,20 @@ int run_one(const std::string& clip_path, const std::string& out_dir, dd_model* 
     dd_result* res = nullptr;
     const dd_status st = dd_run(model, &c.clip, &rp, &res);
     if (st != DD_OK) {
-        std::fprintf(stderr, "\ndd-run: %s: %s\n", clip_path.c_str(), dd_last_error());
+        progress.error(clip_path + ": " + dd_last_error());
         return exit_for(st);
     }
     const char* modes[] = {"auto", "drivingdepth", "da3-roe", "da3"};
     progress.note(std::string("mode ") + modes[dd_result_mode(res)] + " (" + dd_result_mode_reason(res) + "), scale " +
                   std::to_string(dd_result_scale(res)));
-    // Outputs go to a fresh folder that replaces out_dir only when complete.
-    const std::string partial = out_dir + ".partial-" + std::to_string(getpid());
     RunContext ctx = base;
     ctx.raw = &raw;
     ctx.info = &info;
     try {
-        remove_tree(partial);
-        write_clip_outputs(partial, res, ctx);
-        if (exists(out_dir)) {
-            const std::string old = out_dir + ".old-" + std::to_string(getpid());
-            if (rename(out_dir.c_str(), old.c_str()) != 0) dd::fail("%s: cannot replace the existing folder", out_dir.c_str());
-            remove_tree(old);
-        }
-        if (rename(partial.c_str(), out_dir.c_str()) != 0) dd::fail("%s: cannot create the output folder", out_dir.c_str());
+        replace_out_folder(out_dir, [&](const std::string& folder) { write_clip_outputs(folder, res, ctx); });
     } catch (const dd::Error& e) {
-        remove_tree(partial);
         dd_result_free(res);
-        std::fprintf(stderr, "dd-run: %s\n", e.what());
+        progress.error(e.what());
         return kFailure;
     }
     progress.note("outputs: " + out_dir);
@@ -222,6 +204,24 @@ int run_one(const std::string& clip_path, const std::string& out_dir, dd_model* 
     if (!o.quiet && !o.json) std::printf("%s\n", out_dir.c_str());
     dd_result_free(res);
     return kOk;
+}
+
+// Each clip's output folder: --out (default dd-out/ beside the clip.json), with one
+// sub-folder per clip, named after the clip file, when there are several. Two clips that would
+// share one are refused up front.
+std::vector<std::string> out_folders(const std::vector<std::string>& clips, const std::string& out) {
+    std::vector<std::string> outs;
+    for (const std::string& clip : clips) {
+        std::string dir = out.empty() ? dirname_of(clip) + "/dd-out" : out;
+        if (clips.size() > 1) dir += "/" + stem_of(clip);
+        for (size_t k = 0; k < outs.size(); ++k)
+            if (normalized_path(outs[k]) == normalized_path(dir))
+                dd::fail("%s and %s would both write to %s (with several clips each gets a sub-folder named after "
+                         "its file); rename one, or run them separately",
+                         clips[k].c_str(), clip.c_str(), dir.c_str());
+        outs.push_back(dir);
+    }
+    return outs;
 }
 
 } // namespace
@@ -233,7 +233,10 @@ int main(int argc, char** argv) {
         const std::string& a = args.arg();
         if (a == "--help" || a == "-h") { usage(stdout); return kOk; }
         else if (a == "--model") o.model = args.value();
-        else if (a == "--out") o.out = args.value();
+        else if (a == "--out") {
+            o.out = args.value();
+            if (o.out.empty()) args.fail("--out needs a folder name");
+        }
         else if (a == "--threads") o.threads = int(args.integer(0, 4096));
         else if (a == "--gpu") o.gpu = int(args.integer(0, 255));
         else if (a == "--backend") {
@@ -275,9 +278,10 @@ int main(int argc, char** argv) {
         usage(stderr);
         return kBadInput;
     }
-    std::vector<std::string> clips;
+    std::vector<std::string> clips, outs;
     try {
         clips = expand_inputs(o.inputs);
+        outs = out_folders(clips, o.out);
     } catch (const dd::Error& e) {
         std::fprintf(stderr, "dd-run: %s\n", e.what());
         return kBadInput;
@@ -327,10 +331,8 @@ int main(int argc, char** argv) {
 
     int worst = kOk;
     for (size_t i = 0; i < clips.size(); ++i) {
-        std::string out = o.out.empty() ? dirname_of(clips[i]) + "/dd-out" : o.out;
-        if (clips.size() > 1) out += "/" + stem_of(clips[i]);
         progress.start_clip(clips[i], int(i) + 1, int(clips.size()));
-        const int rc = run_one(clips[i], out, model, base, o, progress);
+        const int rc = run_one(clips[i], outs[i], model, base, o, progress);
         if (rc != kOk && worst == kOk) worst = rc;
     }
     dd_model_free(model);

@@ -12,22 +12,6 @@
 
 namespace {
 
-// Output name of image s: its clip.json path without the extension when that is a plain
-// relative path (as upstream's saver does), else frame/camera.
-std::string view_stem(const RunContext& ctx, int s) {
-    const dd::RawClip& raw = *ctx.raw;
-    std::string rel = ctx.info && size_t(s) < ctx.info->image_rel.size() ? ctx.info->image_rel[size_t(s)] : "";
-    if (!rel.empty() && rel[0] != '/' && rel.find("..") == std::string::npos) {
-        const size_t dot = rel.find_last_of('.');
-        const size_t slash = rel.find_last_of('/');
-        if (dot != std::string::npos && (slash == std::string::npos || dot > slash)) rel.resize(dot);
-        return rel;
-    }
-    const int t = s / raw.views, v = s % raw.views;
-    const std::string cam = size_t(v) < raw.camera_names.size() ? raw.camera_names[size_t(v)] : "view" + std::to_string(v);
-    return "frame" + std::to_string(t) + "/" + cam;
-}
-
 nlohmann::json map_stats(const float* d, const uint8_t* sky, size_t n) {
     double sum = 0;
     float lo = INFINITY, hi = -INFINITY;
@@ -55,7 +39,7 @@ nlohmann::json write_clip_outputs(const std::string& out, const dd_result* r, co
     std::vector<dd::CloudView> clouds;
     for (int s = 0; s < T * V; ++s) {
         const int t = s / V, v = s % V;
-        const std::string stem = view_stem(ctx, s);
+        const std::string& stem = ctx.raw->images[size_t(s)].name;  // clip.json "name" (unique)
         dd::ViewMaps maps;
         maps.width = W;
         maps.height = H;

@@ -55,6 +55,15 @@ void Progress::note(const std::string& text) {
     last_pct_ = -1;
 }
 
+void Progress::error(const std::string& text) {
+    if (style_ == ProgressStyle::Bar && last_pct_ >= 0) std::fprintf(stderr, "\n");
+    last_pct_ = -1;
+    if (style_ == ProgressStyle::Json)
+        std::fprintf(stderr, "%s\n", nlohmann::json{{"event", "error"}, {"clip", clip_}, {"message", text}}.dump().c_str());
+    else
+        std::fprintf(stderr, "dd-run: %s\n", text.c_str());
+}
+
 void Progress::finish_clip(double seconds) {
     if (style_ == ProgressStyle::Quiet) return;
     if (style_ == ProgressStyle::Json) {
