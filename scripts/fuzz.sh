@@ -34,10 +34,11 @@ image_srcs=(ddcore/tensor/error.cpp ddcore/pipeline/file_util.cpp ddcore/pipelin
             ddcore/pipeline/image_prescan.cpp ddcore/pipeline/deflate_check.cpp)
 lidar_srcs=("${image_srcs[@]}" ddcore/pipeline/lidar_io.cpp)
 clip_srcs=("${lidar_srcs[@]}" ddcore/pipeline/clip_json.cpp ddcore/pipeline/geometry.cpp
-           ddcore/pipeline/image_write.cpp ddcore/pipeline/atomic_file.cpp)
+           ddcore/pipeline/image_write.cpp ddcore/pipeline/atomic_file.cpp ddcore/tensor/file_target.cpp)
 # What each seed writer needs beyond its own file.
-gguf_seed_srcs=("${gguf_srcs[@]}" ddcore/tensor/gguf_writer.cpp)
-image_seed_srcs=(ddcore/tensor/error.cpp ddcore/pipeline/image_write.cpp ddcore/pipeline/atomic_file.cpp)
+gguf_seed_srcs=("${gguf_srcs[@]}" ddcore/tensor/gguf_writer.cpp ddcore/tensor/file_target.cpp)
+image_seed_srcs=(ddcore/tensor/error.cpp ddcore/pipeline/image_write.cpp ddcore/pipeline/atomic_file.cpp
+                 ddcore/tensor/file_target.cpp)
 safetensors_seed_srcs=() lidar_seed_srcs=() clip_seed_srcs=()
 flags=(-std=c++17 -g -O1 -Iddcore -Itests -Wall -Wextra -Wno-unknown-pragmas)  # serial: no OpenMP
 sanitize=(-fsanitize=address,undefined -fno-sanitize-recover=undefined)

@@ -27,7 +27,7 @@
 #include "tensor/gguf.h"
 #include "tensor/quant.h"
 #include "tensor/safetensors.h"
-#include "tensor_inventory.h"
+#include "model/tensor_inventory.h"
 #include "test_util.h"
 
 using namespace dd;

@@ -19,7 +19,7 @@
 #include "tensor/error.h"
 #include "tensor/gguf.h"
 #include "tensor/safetensors.h"
-#include "tensor_inventory.h"
+#include "model/tensor_inventory.h"
 #include "test_util.h"
 #include "type_rules.h"
 #include "upstream_config.h"

@@ -23,6 +23,7 @@
 #include "pipeline/image_write.h"
 #include "pipeline/npy.h"
 #include "tensor/backend.h"
+#include "tensor/gguf.h"
 #include "tensor/safetensors.h"
 #include "test_util.h"
 #include "tiny_clip_util.h"
@@ -34,6 +35,18 @@ namespace {
 std::string tiny_model() { return ddtest::build_dir() + "/gguf/drivingdepth-tiny-f32.gguf"; }
 
 using ddtest::write_tiny_clip;
+
+// The tiny model rewritten without tensor `drop` and with the int32 key `key` set to `value`.
+void rewrite_model(const std::string& out, const std::string& drop, const std::string& key, int32_t value) {
+    auto in = dd::GgufFile::open(tiny_model());
+    dd::GgufWriter w;
+    for (const dd::GgufKv& kv : in->kvs())
+        if (kv.key == key) w.set_i32(key, value);
+        else w.copy_kv(kv);
+    for (const dd::GgufTensor& t : in->tensors())
+        if (t.name != drop) w.add_tensor(t.name, t.type, t.n_dims, t.ne, t.data);
+    w.write(out);
+}
 
 std::vector<float> read_npy(const std::string& path, size_t n) {
     std::ifstream f(path, std::ios::binary);
@@ -199,6 +212,19 @@ TEST_CASE("dd-run bad input: one clear message naming file and field, exit 2 or 
         std::ofstream(dir + "/cut.gguf", std::ios::binary).write(bytes.data(), long(bytes.size() / 2));
     }
     expect(run_with(good, "--model " + dir + "/cut.gguf"), 3, "cut.gguf");
+    // Files whose tensors do not match their own hyper-parameters are refused at load.
+    rewrite_model(dir + "/lacking.gguf", "anyview.blk.1.attn.proj.weight", "", 0);
+    expect(run_with(good, "--model " + dir + "/lacking.gguf"), 3,
+           "dd-run: " + dir + "/lacking.gguf: missing tensor 'anyview.blk.1.attn.proj.weight', which the file's "
+           "hyper-parameters call for (drivingdepth.anyview.embed_dim = 24, drivingdepth.anyview.depth = 10)\n");
+    rewrite_model(dir + "/deeper.gguf", "", "drivingdepth.anyview.depth", 1000);
+    expect(run_with(good, "--model " + dir + "/deeper.gguf"), 3,
+           "dd-run: " + dir + "/deeper.gguf: missing tensor 'anyview.blk.10.norm1.weight', which the file's "
+           "hyper-parameters call for (drivingdepth.anyview.embed_dim = 24, drivingdepth.anyview.depth = 1000)\n");
+    rewrite_model(dir + "/patch.gguf", "", "drivingdepth.anyview.patch", 7);
+    expect(run_with(good, "--model " + dir + "/patch.gguf"), 3,
+           "dd-run: " + dir + "/patch.gguf: tensor 'anyview.patch_embed.proj.weight' has shape [14, 14, 3, 24], but the "
+           "file's hyper-parameters (drivingdepth.anyview.embed_dim = 24, drivingdepth.anyview.patch = 7) give [7, 7, 3, 24]\n");
     expect(run_with(good, "--model " + tiny_model() + " --mode da3"), 3, "mode da3 needs the official camera decoder");
     // Backend and precision choices.
     expect(run_with(good, "--model " + tiny_model() + " --backend gpu"), 2, "dd-run: --backend must be auto, cpu or cuda");

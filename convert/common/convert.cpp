@@ -16,7 +16,7 @@
 #include "tensor/error.h"
 #include "tensor/file_target.h"
 #include "tensor/gguf.h"
-#include "tensor_inventory.h"
+#include "model/tensor_inventory.h"
 #include "tensor_stream.h"
 #include "upstream_config.h"
 

@@ -7,18 +7,6 @@
 
 namespace dd {
 
-std::vector<int64_t> gguf_ne(TensorKind kind, const std::vector<int64_t>& shape) {
-    std::vector<int64_t> s = shape;
-    if (kind == TensorKind::Embedding)
-        while (s.size() > 1 && s.front() == 1) s.erase(s.begin());
-    if (s.empty()) return {1};
-    if (kind == TensorKind::ConvTranspose) {
-        DD_CHECK(s.size() == 4 && s[2] == s[3]);
-        return {s[0], s[3], s[2], s[1]};  // {in, kw, kh, out}
-    }
-    return std::vector<int64_t>(s.rbegin(), s.rend());
-}
-
 std::vector<float> transpose_conv_t(const float* w, int64_t cin, int64_t cout, int64_t k) {
     std::vector<float> r(size_t(cin * cout * k * k));
     for (int64_t ci = 0; ci < cin; ci++)

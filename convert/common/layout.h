@@ -14,14 +14,11 @@
 #include <functional>
 #include <vector>
 
-#include "tensor_inventory.h"
+#include "model/tensor_inventory.h"
 
 namespace dd {
 
 struct SafetensorsTensor;
-
-// GGUF dimensions (ne[0] innermost) of a tensor of this kind and PyTorch shape.
-std::vector<int64_t> gguf_ne(TensorKind kind, const std::vector<int64_t>& shape);
 
 // Fills out[0, n) with elements [first, first + n) of a tensor in GGUF element order.
 using FloatReader = std::function<void(int64_t first, int64_t n, float* out)>;

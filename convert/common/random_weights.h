@@ -7,7 +7,7 @@
 #include <cstdint>
 
 #include "layout.h"
-#include "tensor_inventory.h"
+#include "model/tensor_inventory.h"
 
 namespace dd {
 

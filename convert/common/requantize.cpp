@@ -3,6 +3,7 @@
 #include <memory>
 
 #include "model/hparams.h"
+#include "model/weight_check.h"
 #include "tensor/error.h"
 #include "tensor/file_target.h"
 #include "tensor/gguf.h"
@@ -14,7 +15,7 @@ namespace dd {
 TypeSummary requantize_model(const RequantizeOptions& o) {
     if (o.in == o.out || same_file(o.in, o.out)) fail("%s: the output would overwrite the input", o.out.c_str());
     std::unique_ptr<GgufFile> in = GgufFile::open(o.in);
-    read_hparams(*in);  // refuses files that are not complete drivingdepth models
+    check_model_tensors(*in, read_hparams(*in));  // refuses files that are not complete drivingdepth models
 
     GgufWriter w;
     for (const GgufKv& kv : in->kvs())

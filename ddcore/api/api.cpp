@@ -9,6 +9,7 @@
 #include "api_clip.h"
 #include "dd.h"
 #include "model/hparams.h"
+#include "model/weight_check.h"
 #include "pipeline/preprocess.h"
 #include "pipeline/runner.h"
 #include "tensor/backend.h"
@@ -146,6 +147,7 @@ dd_status dd_model_load(const char* path, const dd_model_params* params, dd_mode
         auto m = std::make_unique<dd_model>();
         m->file = dd::GgufFile::open(path);
         m->hp = dd::read_hparams(*m->file);
+        dd::check_model_tensors(*m->file, m->hp);
         m->tables = dd::precompute_tables(*m->file, m->hp);
         m->threads = p.n_threads;
         m->backend = backend;

@@ -12,6 +12,7 @@
 #include "cli_args.h"
 #include "model/cam_enc.h"
 #include "model/network.h"
+#include "model/weight_check.h"
 #include "pipeline/postprocess.h"
 #include "tensor/backend.h"
 #include "tensor/cpu/kernels.h"
@@ -88,6 +89,7 @@ int bench_model(const std::vector<std::string>& args) {
     auto t_load = std::chrono::steady_clock::now();
     auto model = GgufFile::open(path);
     const HParams hp = read_hparams(*model);
+    check_model_tensors(*model, hp);
     clip.H = hp.pre.image_h;
     clip.W = hp.pre.image_w;
 

@@ -17,6 +17,7 @@
 #include "convert.h"
 #include "model/cam_enc.h"
 #include "model/network.h"
+#include "model/weight_check.h"
 #include "pipeline/da3_nested.h"
 #include "pipeline/postprocess.h"
 #include "tensor/backend.h"
@@ -81,6 +82,7 @@ int run(const Options& o) {
     auto model = GgufFile::open(gguf_path);
     if (o.gguf.empty()) unlink(gguf_path.c_str());  // the mapping stays valid
     const HParams hp = read_hparams(*model);
+    check_model_tensors(*model, hp);
 
     auto inputs = SafetensorsFile::open(dir + "/inputs.safetensors");
     auto expected = SafetensorsFile::open(dir + "/expected.safetensors");

@@ -1,4 +1,4 @@
-#include "tensor_inventory.h"
+#include "model/tensor_inventory.h"
 
 #include "model/tensor_names.h"
 #include "tensor/error.h"
@@ -258,6 +258,18 @@ std::vector<TensorSpec> model_tensors(const HParams& hp) {
     vit(out, "da3_metric.backbone.pretrained.", "metric", hp.metric);
     if (hp.metric_head.present) dpt(out, "da3_metric.head.", "metric_head", hp.metric_head);
     return out;
+}
+
+std::vector<int64_t> gguf_ne(TensorKind kind, const std::vector<int64_t>& shape) {
+    std::vector<int64_t> s = shape;
+    if (kind == TensorKind::Embedding)
+        while (s.size() > 1 && s.front() == 1) s.erase(s.begin());
+    if (s.empty()) return {1};
+    if (kind == TensorKind::ConvTranspose) {
+        DD_CHECK(s.size() == 4 && s[2] == s[3]);
+        return {s[0], s[3], s[2], s[1]};  // {in, kw, kh, out}
+    }
+    return std::vector<int64_t>(s.rbegin(), s.rend());
 }
 
 } // namespace dd

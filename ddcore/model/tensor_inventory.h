@@ -1,7 +1,7 @@
 // Every tensor a model with given hyper-parameters has: upstream key, PyTorch shape, kind and
 // the hyper-parameters that fix its shape. The converter checks a checkpoint against this list
-// (missing, unexpected, wrong shape), the random-model generator fills it, and tests compare
-// converted files with it. Shapes follow weights.md (module definitions of the upstream code).
+// (missing, unexpected, wrong shape), the loader checks a GGUF file (weight_check.h), the
+// random-model generator fills it, and tests compare converted files with it. Shapes follow weights.md (module definitions of the upstream code).
 #pragma once
 #include <cstdint>
 #include <string>
@@ -36,6 +36,10 @@ struct TensorSpec {
 // In a fixed order: any-view backbone, adapter, any-view head, pixel-scale head, camera
 // encoder, camera decoder, metric backbone, metric head (parts that are not present are left out).
 std::vector<TensorSpec> model_tensors(const HParams& hp);
+
+// GGUF dimensions (ne[0] innermost) of a tensor of this kind and PyTorch shape; the layout
+// is described in convert/common/layout.h.
+std::vector<int64_t> gguf_ne(TensorKind kind, const std::vector<int64_t>& shape);
 
 // "(72, 24)", "()" for 0-d.
 std::string shape_string(const std::vector<int64_t>& shape);
