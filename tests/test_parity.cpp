@@ -62,3 +62,22 @@ TEST_CASE("dd-parity reports a missing fixture as an error") {
     CHECK(status != 0);
     CHECK(out.find("dd-parity: /nonexistent-fixture/config.json: cannot open") != std::string::npos);
 }
+
+TEST_CASE("dd-parity refuses a broken config.json and a model that cannot make the fixture's outputs") {
+    ddtest::TempDir dir("dd-parity-test");
+    ddtest::write_text(dir.file("config.json"), "[]");
+    std::string out;
+    CHECK(ddtest::run_command(ddtest::tool("dd-parity") + " " + dir.path, &out) == 1);
+    CHECK(out == "dd-parity: " + dir.path + "/config.json: runtime: cannot use at() with array (expected integers "
+                 "runtime.T_frames, V_views, H and W)\n");
+    ddtest::write_text(dir.file("config.json"), "{\"runtime\": ");
+    CHECK(ddtest::run_command(ddtest::tool("dd-parity") + " " + dir.path, &out) == 1);
+    CHECK(out == "dd-parity: " + dir.path + "/config.json: parse error at line 1, column 13: syntax error while "
+                 "parsing value - unexpected end of input; expected '[', '{', or a literal\n");
+
+    const std::string fixture = ddtest::data_dir() + "/drivingdepth-tiny";
+    const std::string da3 = ddtest::build_dir() + "/gguf/da3-nested-tiny-f32.gguf";
+    CHECK(ddtest::run_command(ddtest::tool("dd-parity") + " " + fixture + " --gguf " + da3, &out) == 1);
+    CHECK(out == "dd-parity: " + fixture + ": the fixture holds DrivingDepth outputs, but " + da3 +
+                 " has no adapter and pixel-scale head; pass the fixture's own model with --gguf, or none\n");
+}

@@ -54,20 +54,36 @@ void copy_into(Tensor* t, const std::vector<float>& v, const char* what) {
 // over: the fraction of elements off by more than the tolerance (for a mask, the pixels that flip).
 struct Row { std::string name; std::string shape; double abs_err, rel_err, over; bool ok; };
 
+// nlohmann's message without its "[json.exception.type_error.304] " tag.
+std::string json_reason(const nlohmann::json::exception& e) {
+    const std::string w = e.what();
+    const size_t at = w.find("] ");
+    return at == std::string::npos ? w : w.substr(at + 2);
+}
+
 int run(const Options& o) {
     const std::string dir = o.fixture;
     nlohmann::json cfg;
     {
         std::ifstream f(dir + "/config.json");
         if (!f) fail("%s/config.json: cannot open", dir.c_str());
-        cfg = nlohmann::json::parse(f);
+        try {
+            cfg = nlohmann::json::parse(f);
+        } catch (const nlohmann::json::exception& e) {
+            fail("%s/config.json: %s", dir.c_str(), json_reason(e).c_str());
+        }
     }
-    const auto& rt = cfg.at("runtime");
     ClipShape clip;
-    clip.T = rt.at("T_frames").get<int>();
-    clip.V = rt.at("V_views").get<int>();
-    clip.H = rt.at("H").get<int>();
-    clip.W = rt.at("W").get<int>();
+    try {
+        const auto& rt = cfg.at("runtime");
+        clip.T = rt.at("T_frames").get<int>();
+        clip.V = rt.at("V_views").get<int>();
+        clip.H = rt.at("H").get<int>();
+        clip.W = rt.at("W").get<int>();
+    } catch (const nlohmann::json::exception& e) {
+        fail("%s/config.json: runtime: %s (expected integers runtime.T_frames, V_views, H and W)", dir.c_str(),
+             json_reason(e).c_str());
+    }
 
     std::string gguf_path = o.gguf;
     if (gguf_path.empty()) {
@@ -103,6 +119,13 @@ int run(const Options& o) {
     nopt.intermediates = true;
     nopt.camera_decoder = hp.cam_dec.present && expected->find("cam_dec.pose_enc");
     NetworkOutputs net = build_network(weights, hp, in, clip, nopt);
+    // A model that cannot make the fixture's outputs would compare a fraction of it and pass.
+    if (expected->find("roe.scale") && !net.pix_scale)
+        fail("%s: the fixture holds DrivingDepth outputs, but %s has no adapter and pixel-scale head; pass the "
+             "fixture's own model with --gguf, or none", dir.c_str(), gguf_path.c_str());
+    if (expected->find("align.scale_factor") && !hp.cam_dec.present)
+        fail("%s: the fixture holds DA3 nested outputs, but %s has no camera decoder; pass the fixture's own model "
+             "with --gguf, or none", dir.c_str(), gguf_path.c_str());
     for (auto& [name, t] : net.named)
         if (expected->find(name)) g.output(t);
     auto backend = make_backend(o.backend, o.threads);
