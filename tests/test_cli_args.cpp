@@ -78,12 +78,18 @@ TEST_CASE("usage errors: one line naming the option and the value, exit code 2")
         {"dd-run clip.json --seed -1", "dd-run: --seed must be an integer in [0, 4294967295], got '-1'\n"},
         {"dd-run clip.json --lidar-keep half", "dd-run: --lidar-keep must be a finite number, got 'half'\n"},
         {"dd-run clip.json --model", "dd-run: --model needs a value\n"},
+        {"dd-run clip.json --out ''", "dd-run: --out needs a folder name\n"},
+        {"dd-run clip.json --lidar-keep 2", "dd-run: --lidar-keep must be in (0, 1], got '2'\n"},
         {"dd-parity fixture --tol -1", "dd-parity: --tol must be >= 0\n"},
         {"dd-parity -", "dd-parity: unknown option '-'\n"},
         {"dd-synth --seed 0x1", "dd-synth: --seed must be an integer in [0, 2^64), got '0x1'\n"},
         {"dd-bench model m.gguf --frames 0", "dd-bench model: --frames must be an integer in [1, 1000], got '0'\n"},
         {"dd-bench ops --threads 1,two", "dd-bench ops: --threads takes counts in [1, 4096] separated by commas, got 'two'\n"},
         {"dd-bench ops --types f32,q9_9", "dd-bench ops: unknown --types entry 'q9_9'\n"},
+        {"dd-bench ops --threads 1,,2",
+         "dd-bench ops: --threads takes a comma-separated list without empty entries, got '1,,2'\n"},
+        {"dd-bench ops --types f32,", "dd-bench ops: --types takes a comma-separated list without empty entries, got 'f32,'\n"},
+        {"dd-bench ops --kernels fft", "dd-bench ops: unknown --kernels entry 'fft' (matmul, conv, attention)\n"},
         {"dd-convert --random --seed 12ab", "dd-convert: --seed must be an integer in [0, 2^64), got '12ab'\n(run dd-convert --help for usage)\n"},
         {"dd-quantize in.gguf --keep", "dd-quantize: --keep needs a value\n(run dd-quantize --help for usage)\n"},
         {"dd-quantize in.gguf out.gguf q9_9",
@@ -106,4 +112,12 @@ TEST_CASE("usage errors: one line naming the option and the value, exit code 2")
         CHECK(ddtest::run_command(ddtest::tool(c.cmd.substr(0, sp).c_str()) + c.cmd.substr(sp), &out) == 2);
         CHECK(out == c.message);
     }
+}
+
+TEST_CASE("dd-bench model under a memory limit: one line, exit 1, no abort") {
+    std::string out;
+    const std::string cmd = "(ulimit -v 3000000; " + ddtest::tool("dd-bench") + " model " + ddtest::build_dir() +
+                            "/gguf/drivingdepth-tiny-f32.gguf --frames 1000 --views 1000)";
+    CHECK(ddtest::run_command(cmd, &out) == 1);
+    CHECK(out == "dd-bench: out of memory (fewer --frames or --views need less)\n");
 }

@@ -19,11 +19,13 @@ using namespace dd;
 
 namespace {
 
-std::vector<std::string> split(const std::string& s) {
+// A comma-separated list; an empty entry ("1,,2", "1,") is an error naming the flag.
+std::vector<std::string> split(const dd::cli::Args& cli, const std::string& flag, const std::string& s) {
     std::vector<std::string> out;
     std::stringstream ss(s);
-    for (std::string item; std::getline(ss, item, ',');)
-        if (!item.empty()) out.push_back(item);
+    for (std::string item; std::getline(ss, item, ',');) out.push_back(item);
+    if (s.empty() || s.back() == ',' || std::find(out.begin(), out.end(), "") != out.end())
+        cli.fail(flag + " takes a comma-separated list without empty entries, got '" + s + "'");
     return out;
 }
 
@@ -78,14 +80,14 @@ int bench_ops(const std::vector<std::string>& args) {
         const std::string& a = cli.arg();
         if (a == "--threads") {
             thread_counts.clear();
-            for (const std::string& t : split(cli.value())) {
+            for (const std::string& t : split(cli, "--threads", cli.value())) {
                 long long n = 0;
                 if (!dd::cli::parse_int(t, &n) || n < 1 || n > 4096)
                     cli.fail("--threads takes counts in [1, 4096] separated by commas, got '" + t + "'");
                 thread_counts.push_back(int(n));
             }
         } else if (a == "--types") {
-            types = split(cli.value());
+            types = split(cli, "--types", cli.value());
             for (const std::string& tname : types) {
                 DType t;
                 if (!dtype_from_name(tname, &t)) cli.fail("unknown --types entry '" + tname + "'");
@@ -97,12 +99,15 @@ int bench_ops(const std::vector<std::string>& args) {
                 if (name == cpu::isa_name(isa)) { cpu::set_isa(isa); ok = true; }
             if (!ok) cli.fail("unknown --isa '" + name + "' (scalar, avx2, avx512, neon)");
         } else if (a == "--paths") {
-            paths = split(cli.value());
+            paths = split(cli, "--paths", cli.value());
             for (const std::string& p : paths)
                 if (p != "int8" && p != "dequant" && p != "auto")
                     cli.fail("unknown --paths entry '" + p + "' (int8, dequant, auto)");
         } else if (a == "--kernels") {
-            kernels = split(cli.value());
+            kernels = split(cli, "--kernels", cli.value());
+            for (const std::string& k : kernels)
+                if (k != "matmul" && k != "conv" && k != "attention")
+                    cli.fail("unknown --kernels entry '" + k + "' (matmul, conv, attention)");
         } else if (a == "--cpu-time") {
             g_cpu_time = true;
         } else if (a == "--full") {

@@ -3,6 +3,7 @@
 //   model  the whole network on a random clip: time, GFLOP/s and memory per stage
 #include <cstdio>
 #include <cstring>
+#include <new>
 #include <string>
 #include <vector>
 
@@ -37,6 +38,9 @@ int main(int argc, char** argv) {
         return 2;
     } catch (const dd::Error& e) {
         std::fprintf(stderr, "dd-bench: %s\n", e.what());
+        return 1;
+    } catch (const std::bad_alloc&) {
+        std::fprintf(stderr, "dd-bench: out of memory (fewer --frames or --views need less)\n");
         return 1;
     }
 }

@@ -258,7 +258,7 @@ int main(int argc, char** argv) {
         else if (a == "--seed") o.seed = uint32_t(args.integer(0, UINT32_MAX));
         else if (a == "--lidar-keep") {
             o.lidar_keep = args.number();
-            if (!(o.lidar_keep > 0 && o.lidar_keep <= 1)) args.fail("--lidar-keep must be in (0, 1]");
+            if (!(o.lidar_keep > 0 && o.lidar_keep <= 1)) args.fail("--lidar-keep must be in (0, 1], got '" + args.arg() + "'");
         } else if (a == "--mode") {
             const std::string m = args.value();
             if (m == "auto") o.mode = DD_MODE_AUTO;
