@@ -36,15 +36,26 @@ std::string tiny_model() { return ddtest::build_dir() + "/gguf/drivingdepth-tiny
 
 using ddtest::write_tiny_clip;
 
-// The tiny model rewritten without tensor `drop` and with the int32 key `key` set to `value`.
-void rewrite_model(const std::string& out, const std::string& drop, const std::string& key, int32_t value) {
+// The tiny model rewritten without tensor `drop`, with the int32 key `key` set to `value` and
+// the F32 tensor `poison` all NaN.
+void rewrite_model(const std::string& out, const std::string& drop, const std::string& key, int32_t value,
+                   const std::string& poison = "") {
     auto in = dd::GgufFile::open(tiny_model());
     dd::GgufWriter w;
     for (const dd::GgufKv& kv : in->kvs())
         if (kv.key == key) w.set_i32(key, value);
         else w.copy_kv(kv);
-    for (const dd::GgufTensor& t : in->tensors())
-        if (t.name != drop) w.add_tensor(t.name, t.type, t.n_dims, t.ne, t.data);
+    std::vector<float> nan;
+    for (const dd::GgufTensor& t : in->tensors()) {
+        if (t.name == drop) continue;
+        if (t.name != poison) {
+            w.add_tensor(t.name, t.type, t.n_dims, t.ne, t.data);
+            continue;
+        }
+        REQUIRE(t.type == dd::DType::F32);
+        nan.assign(size_t(t.n_elements), NAN);
+        w.add_tensor(t.name, t.type, t.n_dims, t.ne, nan.data());
+    }
     w.write(out);
 }
 
@@ -221,6 +232,10 @@ TEST_CASE("dd-run bad input: one clear message naming file and field, exit 2 or 
     expect(run_with(good, "--model " + dir + "/deeper.gguf"), 3,
            "dd-run: " + dir + "/deeper.gguf: missing tensor 'anyview.blk.10.norm1.weight', which the file's "
            "hyper-parameters call for (drivingdepth.anyview.embed_dim = 24, drivingdepth.anyview.depth = 1000)\n");
+    rewrite_model(dir + "/nan.gguf", "", "", 0, "anyview.blk.0.norm1.weight");
+    expect(run_with(good, "--model " + dir + "/nan.gguf"), 3,
+           "dd-run: " + dir + "/bad.json: the network's relative depth holds 35280 NaN or infinite values of 35280; the "
+           "model file's weights are probably damaged\n");
     rewrite_model(dir + "/patch.gguf", "", "drivingdepth.anyview.patch", 7);
     expect(run_with(good, "--model " + dir + "/patch.gguf"), 3,
            "dd-run: " + dir + "/patch.gguf: tensor 'anyview.patch_embed.proj.weight' has shape [14, 14, 3, 24], but the "

@@ -156,6 +156,23 @@ TEST_CASE("unary ops on every SIMD path, strided and contiguous, with vector tai
     }
 }
 
+TEST_CASE("relu keeps NaN (as PyTorch does) on every SIMD path, in vectors and tails") {
+    kt::CpuStateGuard guard;
+    for (cpu::Isa isa : kt::available_isas()) {
+        cpu::set_isa(isa);
+        Graph g;
+        Tensor* x = filled(g, 37, 1, 1, 1, 3, "x", -1, 1);
+        float* v = static_cast<float*>(x->data);
+        for (int i : {0, 9, 35}) v[i] = NAN;
+        auto out = run(g, unary(x, UnaryOp::Relu));
+        for (int i = 0; i < 37; ++i) {
+            INFO("isa " << cpu::isa_name(isa) << " element " << i);
+            if (std::isnan(v[i])) CHECK(std::isnan(out[size_t(i)]));
+            else CHECK(out[size_t(i)] == (v[i] > 0 ? v[i] : 0.0f));
+        }
+    }
+}
+
 TEST_CASE("binary ops broadcast b over a") {
     Graph g;
     Tensor* a = filled(g, 6, 4, 3, 2, 9, "a");

@@ -1,6 +1,8 @@
 #include "runner.h"
 
+#include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstring>
 #include <memory>
 
@@ -71,9 +73,15 @@ namespace {
 
 void copy_in(Tensor* t, const float* src) { std::memcpy(t->data, src, t->nbytes()); }
 
-std::vector<float> read_out(const Backend& be, const Tensor* t) {
+// A network output, read once the graph is done. The inputs are checked finite, so NaN or Inf
+// here comes from the weights: say so, rather than let the post-processing blame the LiDAR.
+std::vector<float> read_out(const Backend& be, const Tensor* t, const char* what) {
     std::vector<float> v(size_t(t->nelements()));
     be.read(t, v.data());
+    const size_t bad = size_t(std::count_if(v.begin(), v.end(), [](float x) { return !std::isfinite(x); }));
+    if (bad)
+        fail_as(ErrorKind::Model, "the network's %s holds %zu NaN or infinite values of %zu; the model file's weights "
+                "are probably damaged", what, bad, v.size());
     return v;
 }
 
@@ -132,12 +140,13 @@ RunResult run_clip(const GgufFile& model, const HParams& hp, const ClipData& cli
     r.stages = backend->stage_stats();
     r.peak_activation_bytes = backend->peak_bytes();
 
-    r.prior_depth = read_out(*backend, net.prior_depth);
-    const auto conf = read_out(*backend, net.prior_conf);
-    const auto sky = read_out(*backend, net.sky);
+    r.prior_depth = read_out(*backend, net.prior_depth, "relative depth");
+    const auto conf = read_out(*backend, net.prior_conf, "depth confidence");
+    const auto sky = read_out(*backend, net.sky, "sky map");
     const int64_t n = int64_t(r.prior_depth.size());
     if (r.mode == RunMode::Da3) {
-        const auto metric = read_out(*backend, net.metric_depth), pose = read_out(*backend, net.cam_pose);
+        const auto metric = read_out(*backend, net.metric_depth, "metric depth");
+        const auto pose = read_out(*backend, net.cam_pose, "camera poses");
         Da3NestedInputs di;
         di.S = clip.S();
         di.H = clip.H;
@@ -160,8 +169,8 @@ RunResult run_clip(const GgufFile& model, const HParams& hp, const ClipData& cli
         r.org_depth.resize(size_t(n));
         for (int64_t i = 0; i < n; ++i) r.org_depth[size_t(i)] = r.prior_depth[size_t(i)] * r.scale;
     } else {
-        r.pix_scale = net.pix_scale ? read_out(*backend, net.pix_scale) : std::vector<float>(size_t(n), 1.0f);
-        if (net.pix_conf) r.pix_conf = read_out(*backend, net.pix_conf);
+        r.pix_scale = net.pix_scale ? read_out(*backend, net.pix_scale, "pixel scale") : std::vector<float>(size_t(n), 1.0f);
+        if (net.pix_conf) r.pix_conf = read_out(*backend, net.pix_conf, "pixel-scale confidence");
         NestedInputs ni;
         ni.prior_depth = r.prior_depth.data();
         ni.pix_scale = r.pix_scale.data();

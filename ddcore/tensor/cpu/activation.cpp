@@ -17,7 +17,7 @@ void map(const float* x, float* y, int64_t n, F f) {
 void scalar_run(Activation f, const float* x, float* y, int64_t n) {
     switch (f) {
     case Activation::Gelu: return map(x, y, n, [](float v) { return 0.5f * v * (1.0f + std::erf(v * 0.70710678118654752f)); });
-    case Activation::Relu: return map(x, y, n, [](float v) { return v > 0.0f ? v : 0.0f; });
+    case Activation::Relu: return map(x, y, n, [](float v) { return v <= 0.0f ? 0.0f : v; });  // NaN stays NaN, as in PyTorch
     case Activation::Silu: return map(x, y, n, [](float v) { return v * sigmoidf(v); });
     case Activation::Exp: return map(x, y, n, [](float v) { return std::exp(v); });
     case Activation::ExpP1: return map(x, y, n, [](float v) { return std::exp(v) + 1.0f; });

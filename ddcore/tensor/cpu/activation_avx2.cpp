@@ -23,7 +23,7 @@ struct Avx2 {
         return _mm256_or_ps(_mm256_andnot_ps(sign, a), _mm256_and_ps(sign, b));
     }
     // max returns its second operand when either is NaN: NaN -> 0.
-    static vec relu(vec x) { return _mm256_max_ps(x, _mm256_setzero_ps()); }
+    static vec relu(vec x) { return _mm256_max_ps(_mm256_setzero_ps(), x); }  // max gives its 2nd operand for NaN
     static vec exp(vec x) { return vexp::fast_exp(x); }
 };
 

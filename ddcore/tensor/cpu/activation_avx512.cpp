@@ -23,7 +23,7 @@ struct Avx512 {
         return _mm512_or_ps(_mm512_andnot_ps(sign, a), _mm512_and_ps(sign, b));
     }
     // max returns its second operand when either is NaN: NaN -> 0.
-    static vec relu(vec x) { return _mm512_max_ps(x, _mm512_setzero_ps()); }
+    static vec relu(vec x) { return _mm512_max_ps(_mm512_setzero_ps(), x); }  // max gives its 2nd operand for NaN
     static vec exp(vec x) { return vexp::fast_exp(x); }
 };
 

@@ -15,7 +15,7 @@ __device__ __forceinline__ float sigmoid(float v) { return 1.0f / (1.0f + expf(-
 __device__ __forceinline__ float apply_unary(int op, float v, float s, float b) {
     switch (op) {
     case int(UnaryOp::Gelu): return 0.5f * v * (1.0f + erff(v * 0.70710678118654752f));
-    case int(UnaryOp::Relu): return v > 0.0f ? v : 0.0f;
+    case int(UnaryOp::Relu): return v <= 0.0f ? 0.0f : v;  // NaN stays NaN, as in PyTorch
     case int(UnaryOp::Silu): return v * sigmoid(v);
     case int(UnaryOp::Exp): return expf(v);
     case int(UnaryOp::ExpP1): return expf(v) + 1.0f;
