@@ -4,6 +4,7 @@
 #include <doctest/doctest.h>
 
 #include <sys/stat.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -284,9 +285,19 @@ TEST_CASE("dd-run replaces only an output folder it wrote, and never one that ho
     CHECK(ddtest::read_bytes(dir + "/mine/notes.txt").size() == 7);
     CHECK(ddtest::read_bytes(dir + "/notes.txt").size() == 7);
 
-    // A new folder (with a trailing slash), then the same folder again: replaced.
+    // A new folder (with a trailing slash), then the same folder again: replaced. A temporary
+    // that a killed run left beside it goes; one of a live process (this one) stays.
+    const pid_t dead = fork();
+    if (dead == 0) _exit(0);
+    REQUIRE(dead > 0);
+    waitpid(dead, nullptr, 0);
+    ddtest::write_text(dir + "/res.partial-" + std::to_string(dead) + "/depth/x.png", "left by a killed run");
+    ddtest::write_text(dir + "/res.partial-" + std::to_string(getpid()) + "/x", "a live run's");
     std::string out;
     REQUIRE(ddtest::run_command(run + " --out " + dir + "/res/", &out) == 0);
+    CHECK(!std::filesystem::exists(dir + "/res.partial-" + std::to_string(dead)));
+    REQUIRE(std::filesystem::exists(dir + "/res.partial-" + std::to_string(getpid()) + "/x"));
+    std::filesystem::remove_all(dir + "/res.partial-" + std::to_string(getpid()));
     CHECK(std::filesystem::exists(dir + "/res/summary.json"));
     ddtest::write_text(dir + "/res/stale.txt", "from before");
     REQUIRE(ddtest::run_command(run + " --out " + dir + "/res", &out) == 0);

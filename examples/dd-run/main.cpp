@@ -1,7 +1,8 @@
 // dd-run: metric depth for every view of one or more clips (clip.json files or directories of
 // them). Sits on the C API (dd.h); clip.json parsing and output writers are the pipeline's.
-// Exit codes: 0 ok, 1 other failure, 2 bad input (usage, clip), 3 model problem.
+// Exit codes: 0 ok, 1 other failure, 2 bad input (usage, clip), 3 model problem, 130 interrupted.
 #include <dirent.h>
+#include <signal.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -24,7 +25,7 @@
 
 namespace {
 
-enum Exit { kOk = 0, kFailure = 1, kBadInput = 2, kBadModel = 3 };
+enum Exit { kOk = 0, kFailure = 1, kBadInput = 2, kBadModel = 3, kInterrupted = 130 };
 
 struct Options {
     std::vector<std::string> inputs;
@@ -60,7 +61,8 @@ void usage(FILE* f) {
         "  --no-lidar     ignore the clip's LiDAR (da3 mode)\n"
         "  --lidar-keep F keep a fraction F of the LiDAR points, chosen with --seed S (default 0)\n"
         "  --quiet        no progress output;  --json  progress as JSON lines on stderr\n"
-        "Exit codes: 0 ok, 2 bad input, 3 model problem, 1 anything else.\n",
+        "Exit codes: 0 ok, 2 bad input, 3 model problem, 130 interrupted (Ctrl-C: the clip running\n"
+        "is dropped, nothing of it written; a second Ctrl-C ends at once), 1 anything else.\n",
         f);
 }
 
@@ -143,11 +145,25 @@ int exit_for(dd_status s) {
     }
 }
 
+// Ctrl-C / SIGTERM: the running clip is cancelled at the next progress report and nothing of
+// it is written; a second signal ends the process at once (the handler resets itself).
+volatile sig_atomic_t g_interrupted = 0;
+void on_signal(int) { g_interrupted = 1; }
+
+void catch_interrupts() {
+    struct sigaction sa{};
+    sa.sa_handler = on_signal;
+    sa.sa_flags = SA_RESETHAND;
+    sigemptyset(&sa.sa_mask);
+    sigaction(SIGINT, &sa, nullptr);
+    sigaction(SIGTERM, &sa, nullptr);
+}
+
 struct ProgressBridge {
     Progress* p;
     static int call(const char* stage, float fraction, void* user) {
         static_cast<ProgressBridge*>(user)->p->update(stage, fraction);
-        return 1;
+        return g_interrupted ? 0 : 1;
     }
 };
 
@@ -182,6 +198,10 @@ int run_one(const std::string& clip_path, const std::string& out_dir, dd_model* 
     rp.progress_user = &bridge;
     dd_result* res = nullptr;
     const dd_status st = dd_run(model, &c.clip, &rp, &res);
+    if (st == DD_ERR_CANCELLED) {
+        progress.error(clip_path + ": interrupted; nothing of it was written");
+        return kInterrupted;
+    }
     if (st != DD_OK) {
         progress.error(clip_path + ": " + dd_last_error());
         return exit_for(st);
@@ -330,10 +350,15 @@ int main(int argc, char** argv) {
                   ") on " + base.backend);
 
     int worst = kOk;
-    for (size_t i = 0; i < clips.size(); ++i) {
+    catch_interrupts();
+    for (size_t i = 0; i < clips.size() && !g_interrupted; ++i) {
         progress.start_clip(clips[i], int(i) + 1, int(clips.size()));
         const int rc = run_one(clips[i], outs[i], model, base, o, progress);
-        if (rc != kOk && worst == kOk) worst = rc;
+        if (rc != kOk && (worst == kOk || rc == kInterrupted)) worst = rc;
+        if (g_interrupted && rc != kInterrupted) {  // arrived while the outputs were written
+            progress.error("interrupted after " + clips[i] + " was written");
+            worst = kInterrupted;
+        }
     }
     dd_model_free(model);
     return worst;

@@ -1,9 +1,11 @@
 #include "out_folder.h"
 
+#include <signal.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
 #include <cerrno>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <nlohmann/json.hpp>
@@ -73,11 +75,29 @@ void check_out_folder(const std::string& out, const std::vector<std::string>& in
         dd::fail("%s: cannot create the output folder: %s is not writable (%s)", out.c_str(), up.c_str(), std::strerror(errno));
 }
 
+namespace {
+
+// Temporaries "<out>.partial-PID[.old]" of runs that were killed (their PID is gone).
+void remove_stale_partials(const std::string& out) {
+    const fs::path dir = fs::path(out).parent_path().empty() ? "." : fs::path(out).parent_path();
+    const std::string prefix = fs::path(out).filename().string() + ".partial-";
+    std::error_code ec;
+    for (const auto& e : fs::directory_iterator(dir, ec)) {
+        const std::string name = e.path().filename().string();
+        if (name.compare(0, prefix.size(), prefix) != 0) continue;
+        const long pid = std::strtol(name.c_str() + prefix.size(), nullptr, 10);
+        if (pid > 0 && kill(pid_t(pid), 0) != 0 && errno == ESRCH) fs::remove_all(e.path(), ec);
+    }
+}
+
+} // namespace
+
 void replace_out_folder(const std::string& out_given, const std::function<void(const std::string&)>& write) {
     // "res/" must not put the temporary inside res/: drop "." parts and trailing slashes.
     std::string out = fs::path(out_given).lexically_normal().string();
     while (out.size() > 1 && out.back() == '/') out.pop_back();
     const std::string partial = out + ".partial-" + std::to_string(getpid());
+    remove_stale_partials(out);
     std::error_code ec;
     fs::remove_all(partial, ec);  // never follows links
     try {
