@@ -239,6 +239,18 @@ TEST_CASE("convert: broken checkpoints fail with exact messages and leave no out
                             p.c_str(), kQkv0, b, e),
                      cfg);
     }
+    SUBCASE("a NaN weight") {
+        const std::string p = rewritten(dir, "nan.safetensors", [](std::vector<StEntry>& es) {
+            for (StEntry& e : es)
+                if (e.name == kQkv0) {
+                    const float nan = NAN;
+                    std::memcpy(e.bytes.data() + 5 * 4, &nan, 4);
+                }
+        });
+        expect_error(p, strfmt("%s: tensor '%s': element 5 is nan; a weight must be a finite number (the file is damaged)",
+                               p.c_str(), kQkv0),
+                     cfg);
+    }
     SUBCASE("qkv weight with the wrong number of rows for the config") {
         const std::string p = rewritten(dir, "rows.safetensors", [](std::vector<StEntry>& es) {
             for (StEntry& e : es)

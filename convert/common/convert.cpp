@@ -228,7 +228,8 @@ ConvertReport convert_model(const ConvertOptions& o) {
         const TensorSpec& s = specs[i];
         const auto& [ne, c] = plan[i];
         FloatReader read = o.random ? random_reader(s, o.seed) : source_reader(s.kind, *ck->find(s.key)->t);
-        w.add_tensor(s.gguf, c.type, int(ne.size()), ne.data(), stream_tensor(c.type, ne, read, &progress, s.gguf));
+        const std::string source = o.random ? "random " + s.key : ck->path_of(*ck->find(s.key)) + ": tensor '" + s.key + "'";
+        w.add_tensor(s.gguf, c.type, int(ne.size()), ne.data(), stream_tensor(c.type, ne, read, &progress, s.gguf, source));
         r.summary.add(c.type, c.reason, s.numel(), tensor_bytes(c.type, ne));
     }
     if (!o.dry_run) w.write(o.out);

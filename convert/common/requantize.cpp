@@ -60,7 +60,8 @@ TypeSummary requantize_model(const RequantizeOptions& o) {
             FloatReader read = [=](int64_t first, int64_t n, float* out) {
                 dequantize_row(src, base + size_t(first / row) * row_bytes, out, n);
             };
-            w.add_tensor(t.name, it.c.type, t.n_dims, t.ne, stream_tensor(it.c.type, it.ne, read, &progress, t.name));
+            w.add_tensor(t.name, it.c.type, t.n_dims, t.ne, stream_tensor(it.c.type, it.ne, read, &progress, t.name,
+                                                                      o.in + ": tensor '" + t.name + "'"));
         }
         summary.add(it.c.type, it.c.reason, t.n_elements, tensor_bytes(it.c.type, it.ne));
     }

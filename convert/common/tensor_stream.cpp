@@ -3,6 +3,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cmath>
 
 #include "tensor/error.h"
 #include "type_summary.h"
@@ -40,8 +41,8 @@ uint64_t tensor_bytes(DType type, const std::vector<int64_t>& ne) {
 }
 
 GgufWriter::Producer stream_tensor(DType type, const std::vector<int64_t>& ne, FloatReader read,
-                                   Progress* progress, const std::string& name) {
-    return [type, ne, read, progress, name](const GgufWriter::Emit& emit) {
+                                   Progress* progress, const std::string& name, const std::string& source) {
+    return [type, ne, read, progress, name, source](const GgufWriter::Emit& emit) {
         const int64_t row = ne[0];
         int64_t rows = 1;
         for (size_t d = 1; d < ne.size(); d++) rows *= ne[d];
@@ -52,6 +53,10 @@ GgufWriter::Producer stream_tensor(DType type, const std::vector<int64_t>& ne, F
         for (int64_t r0 = 0; r0 < rows; r0 += chunk_rows) {
             const int64_t nr = std::min(chunk_rows, rows - r0);
             read(r0 * row, nr * row, x.data());
+            const auto bad = std::find_if(x.begin(), x.begin() + nr * row, [](float v) { return !std::isfinite(v); });
+            if (bad != x.begin() + nr * row)
+                fail("%s: element %lld is %g; a weight must be a finite number (the file is damaged)", source.c_str(),
+                     (long long)(r0 * row + (bad - x.begin())), double(*bad));
 #pragma omp parallel for schedule(static) if (nr * row >= 65536)
             for (int64_t r = 0; r < nr; r++)
                 quantize_row(type, x.data() + r * row, y.data() + size_t(r) * row_bytes, row);

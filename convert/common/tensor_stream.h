@@ -26,9 +26,11 @@ private:
     bool quiet_;
 };
 
-// A producer writing `ne` (GGUF order) elements read from `read`, converted to `type`.
+// A producer writing `ne` (GGUF order) elements read from `read`, converted to `type`. A NaN
+// or infinite value is refused, naming `source` (file and tensor as the user knows them):
+// no trained weight is one, and it would reach every output.
 GgufWriter::Producer stream_tensor(DType type, const std::vector<int64_t>& ne, FloatReader read,
-                                   Progress* progress, const std::string& name);
+                                   Progress* progress, const std::string& name, const std::string& source);
 
 // Bytes a tensor of `type` and dimensions `ne` occupies.
 uint64_t tensor_bytes(DType type, const std::vector<int64_t>& ne);
