@@ -79,6 +79,8 @@ TEST_CASE("usage errors: one line naming the option and the value, exit code 2")
         {"dd-run clip.json --lidar-keep half", "dd-run: --lidar-keep must be a finite number, got 'half'\n"},
         {"dd-run clip.json --model", "dd-run: --model needs a value\n"},
         {"dd-run clip.json --out ''", "dd-run: --out needs a folder name\n"},
+        {"dd-run clip.json --foo", "dd-run: unknown option '--foo' (see dd-run --help)\n"},
+        {"dd-run --quiet", "dd-run: no clip given: dd-run CLIP.json|DIR [...] (see dd-run --help)\n"},
         {"dd-run clip.json --lidar-keep 2", "dd-run: --lidar-keep must be in (0, 1], got '2'\n"},
         {"dd-parity fixture --tol -1", "dd-parity: --tol must be >= 0\n"},
         {"dd-parity -", "dd-parity: unknown option '-'\n"},

@@ -287,15 +287,13 @@ int main(int argc, char** argv) {
             else if (m == "da3") o.mode = DD_MODE_DA3;
             else args.fail("--mode must be auto, drivingdepth, da3-roe or da3");
         } else if (args.is_option()) {
-            std::fprintf(stderr, "dd-run: unknown option '%s'\n", a.c_str());
-            usage(stderr);
-            return kBadInput;
+            args.fail("unknown option '" + a + "' (see dd-run --help)");
         } else {
             o.inputs.push_back(a);
         }
     }
     if (o.inputs.empty()) {
-        usage(stderr);
+        std::fputs("dd-run: no clip given: dd-run CLIP.json|DIR [...] (see dd-run --help)\n", stderr);
         return kBadInput;
     }
     std::vector<std::string> clips, outs;
