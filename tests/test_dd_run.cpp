@@ -14,6 +14,7 @@
 #include <filesystem>
 #include <fstream>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -323,4 +324,16 @@ TEST_CASE("dd-run replaces only an output folder it wrote, and never one that ho
     const json ev = json::parse(last);
     CHECK(ev["event"] == "error");
     CHECK(ev["message"] == dir + ": the output folder holds " + dir + "/clip.json" + reads);
+}
+
+TEST_CASE("dd-run says so when --threads is more than the CPUs") {
+    const ddtest::TempDir scratch("dd-run-test");
+    write_tiny_clip(scratch.path);
+    const unsigned cores = std::thread::hardware_concurrency();
+    REQUIRE(cores > 0);
+    std::string out;
+    REQUIRE(ddtest::run_command(ddtest::tool("dd-run") + " " + scratch.path + "/clip.json --threads " +
+                                    std::to_string(cores + 1) + " --model " + tiny_model(), &out) == 0);
+    CHECK(out.find("  --threads " + std::to_string(cores + 1) + " is more than the " + std::to_string(cores) +
+                   " CPUs here; more threads than CPUs slow the run down\n") != std::string::npos);
 }

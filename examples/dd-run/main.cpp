@@ -12,6 +12,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "api/raw_clip_bridge.h"
@@ -346,6 +347,10 @@ int main(int argc, char** argv) {
     base.threads = o.threads;
     progress.note("model " + model_path + " (" + base.model.weight_type + (base.model.has_adapter ? ", DrivingDepth" : ", DA3 only") +
                   ") on " + base.backend);
+    const unsigned cores = std::thread::hardware_concurrency();
+    if (cores > 0 && unsigned(o.threads) > cores)
+        progress.note("--threads " + std::to_string(o.threads) + " is more than the " + std::to_string(cores) +
+                      " CPUs here; more threads than CPUs slow the run down");
 
     int worst = kOk;
     catch_interrupts();
