@@ -460,6 +460,10 @@ TEST_CASE("convert and requantize never write over one of their inputs, however 
     CHECK_THROWS_WITH(convert_quiet(o), (dir.file("none.safetensors") + ": cannot open: No such file or directory").c_str());
     o.input = dir.path;
     CHECK_THROWS_WITH(convert_quiet(o), (dir.path + ": is a folder; expected a .safetensors checkpoint file").c_str());
+    write_bytes(dir.file("m.gguf"), {'G', 'G', 'U', 'F', 3, 0, 0, 0});
+    o.input = dir.file("m.gguf");
+    CHECK_THROWS_WITH(convert_quiet(o), (dir.file("m.gguf") + ": is already a GGUF model; dd-convert reads upstream "
+                                         ".safetensors checkpoints (dd-quantize changes a GGUF file's types)").c_str());
     CHECK(!exists(dir.file("o.gguf")));
 
     // dd-quantize: the input through a link, and a link as the output (written through).

@@ -3,6 +3,7 @@
 #include <sys/stat.h>
 
 #include <cerrno>
+#include <cstdio>
 #include <cstring>
 
 #include <memory>
@@ -47,6 +48,14 @@ void check_input_file(const std::string& p) {
     if (::stat(p.c_str(), &st) != 0) fail("%s: cannot open: %s", p.c_str(), std::strerror(errno));
     if (S_ISDIR(st.st_mode)) fail("%s: is a folder; expected a .safetensors checkpoint file", p.c_str());
     if (!S_ISREG(st.st_mode)) fail("%s: not a regular file; expected a .safetensors checkpoint file", p.c_str());
+    char magic[4] = {};
+    if (FILE* f = std::fopen(p.c_str(), "rb")) {
+        const size_t got = std::fread(magic, 1, 4, f);
+        std::fclose(f);
+        if (got == 4 && std::memcmp(magic, "GGUF", 4) == 0)
+            fail("%s: is already a GGUF model; dd-convert reads upstream .safetensors checkpoints (dd-quantize "
+                 "changes a GGUF file's types)", p.c_str());
+    }
 }
 
 Resolved resolve_hparams(const ConvertOptions& o) {
