@@ -326,7 +326,7 @@ TEST_CASE("dd-run replaces only an output folder it wrote, and never one that ho
     CHECK(ev["message"] == dir + ": the output folder holds " + dir + "/clip.json" + reads);
 }
 
-TEST_CASE("dd-run says so when --threads is more than the CPUs") {
+TEST_CASE("dd-run says so when --threads is more than the CPUs, or --gpu has no GPU to pick") {
     const ddtest::TempDir scratch("dd-run-test");
     write_tiny_clip(scratch.path);
     const unsigned cores = std::thread::hardware_concurrency();
@@ -336,4 +336,7 @@ TEST_CASE("dd-run says so when --threads is more than the CPUs") {
                                     std::to_string(cores + 1) + " --model " + tiny_model(), &out) == 0);
     CHECK(out.find("  --threads " + std::to_string(cores + 1) + " is more than the " + std::to_string(cores) +
                    " CPUs here; more threads than CPUs slow the run down\n") != std::string::npos);
+    REQUIRE(ddtest::run_command(ddtest::tool("dd-run") + " " + scratch.path + "/clip.json --backend cpu --gpu 1 --model " +
+                                    tiny_model(), &out) == 0);
+    CHECK(out.find("  --gpu 1 has no effect: the model runs on cpu\n") != std::string::npos);
 }

@@ -38,7 +38,7 @@ struct Options {
     dd_mode mode = DD_MODE_AUTO;
     dd_backend backend = DD_BACKEND_AUTO;
     dd_precision precision = DD_PRECISION_AUTO;
-    int gpu = 0;
+    int gpu = -1;  // -1: not given (device 0)
 };
 
 void usage(FILE* f) {
@@ -332,7 +332,7 @@ int main(int argc, char** argv) {
     mp.n_threads = o.threads;
     mp.backend = o.backend;
     mp.precision = o.precision;
-    mp.gpu_device = o.gpu;
+    mp.gpu_device = o.gpu < 0 ? 0 : o.gpu;
     dd_model* model = nullptr;
     if (dd_model_load(model_path.c_str(), &mp, &model) != DD_OK) {
         std::fprintf(stderr, "dd-run: %s\n", dd_last_error());
@@ -347,6 +347,8 @@ int main(int argc, char** argv) {
     base.threads = o.threads;
     progress.note("model " + model_path + " (" + base.model.weight_type + (base.model.has_adapter ? ", DrivingDepth" : ", DA3 only") +
                   ") on " + base.backend);
+    if (o.gpu >= 0 && base.backend.compare(0, 4, "cuda") != 0)
+        progress.note("--gpu " + std::to_string(o.gpu) + " has no effect: the model runs on " + base.backend);
     const unsigned cores = std::thread::hardware_concurrency();
     if (cores > 0 && unsigned(o.threads) > cores)
         progress.note("--threads " + std::to_string(o.threads) + " is more than the " + std::to_string(cores) +
