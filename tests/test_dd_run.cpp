@@ -206,7 +206,7 @@ TEST_CASE("dd-run bad input: one clear message naming file and field, exit 2 or 
     }
     j = good;
     for (int v = 0; v < 6; ++v) j["frames"][1]["views"][v]["sparse_depth"]["path"] = "empty" + std::to_string(v) + ".npy";
-    expect(run_with(j), 2, "frame 1");
+    expect(run_with(j), 2, "frame 1: the views' sparse depth maps hold no depth in 0.1 < z < 80 m; the depth prompt needs at least one");
     // A point cloud of the wrong record size.
     ddtest::write_text(dir + "/bad.pcd.bin", std::string(32, '\0'));
     j = good;

@@ -267,8 +267,11 @@ TEST_CASE("preprocess_clip: a 2 x 2 clip end to end") {
         c = clip;
         c.lidar[1].xyz = {0, 0, -4};
         CHECK_THROWS_WITH(preprocess_clip(c, W, H, kMean, kStd, 0.1f, 80.f),
-                          "frame 1: no LiDAR point lands in any view (0.1 < z < 80 m, inside the 4x3 image); the depth "
-                          "prompt needs at least one");
+                          "frame 1: none of the point cloud's 1 points lands in any view (0.1 < z < 80 m, inside the "
+                          "4x3 image); the depth prompt needs at least one");
+        c.lidar[1].xyz.clear();
+        CHECK_THROWS_WITH(preprocess_clip(c, W, H, kMean, kStd, 0.1f, 80.f),
+                          "frame 1: the LiDAR point cloud holds no points; the depth prompt needs at least one");
         c = clip;
         c.images[0].rgb.pop_back();
         CHECK_THROWS_WITH(preprocess_clip(c, W, H, kMean, kStd, 0.1f, 80.f),

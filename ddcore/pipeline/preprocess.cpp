@@ -243,9 +243,15 @@ ClipData preprocess_clip(const RawClip& clip, int W, int H, const std::array<flo
     }
     for (int t = 0; t < T; ++t) {
         const float* f = out.sparse_depth.data() + size_t(t) * V * plane;
-        if (std::none_of(f, f + size_t(V) * plane, [](float d) { return d > 0; }))
-            fail("frame %d: no LiDAR point lands in any view (%g < z < %g m, inside the %dx%d image); the depth "
-                 "prompt needs at least one", t, min_depth, max_depth, W, H);
+        if (std::any_of(f, f + size_t(V) * plane, [](float d) { return d > 0; })) continue;
+        const size_t points = source[t] == 1 ? clip.lidar[size_t(t)].xyz.size() / 3 : 0;
+        if (source[t] == 1 && points == 0)
+            fail("frame %d: the LiDAR point cloud holds no points; the depth prompt needs at least one", t);
+        if (source[t] == 1)
+            fail("frame %d: none of the point cloud's %zu points lands in any view (%g < z < %g m, inside the %dx%d "
+                 "image); the depth prompt needs at least one", t, points, min_depth, max_depth, W, H);
+        fail("frame %d: the views' sparse depth maps hold no depth in %g < z < %g m; the depth prompt needs at least one",
+             t, min_depth, max_depth);
     }
     return out;
 }
