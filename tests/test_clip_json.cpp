@@ -239,6 +239,14 @@ TEST_CASE("clip.json: views, K, pose, convention, names") {
     j["frames"][0]["views"][0]["image"] = std::string("img/a0.png\0.jpg", 15);
     f.expect(j, "frames[0].views[0].image: contains a NUL character (\\u0000)");
     j = f.clip;
+    j["frames"][0]["views"][1]["image"] = "img/a0.png";  // one image for two cameras: camera/file name
+    {
+        ddtest::write_text(f.path, j.dump());
+        const RawClip c = load_clip_json(f.path);
+        CHECK(c.images[0].name == "img/a0");
+        CHECK(c.images[1].name == "CAM_B/a0");
+    }
+    j = f.clip;
     j["frames"][0]["views"][0]["image"] = f.dir / "img/a0.png";  // absolute: the default is camera/file name
     j["cameras"][0] = "..";
     f.expect(j, "frames[0].views[0]: the default output name \"../a0\" (camera/image file name) is not a plain relative "

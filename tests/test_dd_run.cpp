@@ -272,7 +272,12 @@ TEST_CASE("dd-run replaces only an output folder it wrote, and never one that ho
     };
     const std::string reads = ", which this run reads; dd-run replaces its output folder as a whole, so choose another --out";
     expect("--out " + dir, 2, "dd-run: " + dir + ": the output folder holds " + dir + "/clip.json" + reads);
-    expect("--out " + dir + "/..", 2, "dd-run: " + dir + "/..: the output folder holds " + dir + "/clip.json" + reads);
+    const std::string up = std::filesystem::path(dir).parent_path().string();
+    expect("--out " + dir + "/..", 2, "dd-run: " + up + ": the output folder holds " + dir + "/clip.json" + reads);
+    // Through a link: the folder checked is the folder that would be replaced.
+    std::filesystem::create_directories(dir + "/deep/er");
+    std::filesystem::create_directory_symlink(dir + "/deep/er", dir + "/link");
+    expect("--out " + dir + "/link/../..", 2, "dd-run: " + dir + ": the output folder holds " + dir + "/clip.json" + reads);
     ddtest::write_text(dir + "/notes.txt", "keep me");
     expect("--out " + dir + "/notes.txt", 2,
            "dd-run: " + dir + "/notes.txt: exists and is not a folder; --out names the folder dd-run writes (and replaces)");
@@ -292,13 +297,20 @@ TEST_CASE("dd-run replaces only an output folder it wrote, and never one that ho
     if (dead == 0) _exit(0);
     REQUIRE(dead > 0);
     waitpid(dead, nullptr, 0);
-    ddtest::write_text(dir + "/res.partial-" + std::to_string(dead) + "/depth/x.png", "left by a killed run");
+    const std::string killed = dir + "/res.partial-" + std::to_string(dead);
+    ddtest::write_text(killed + "/depth/x.png", "left by a killed run");
     ddtest::write_text(dir + "/res.partial-" + std::to_string(getpid()) + "/x", "a live run's");
+    ddtest::write_text(killed + "-backup/x", "a user's folder");   // not dd-run's name
+    ddtest::write_text(killed + "0/summary.json", "{}");           // a finished output (a clip's sub-folder)
     std::string out;
     REQUIRE(ddtest::run_command(run + " --out " + dir + "/res/", &out) == 0);
-    CHECK(!std::filesystem::exists(dir + "/res.partial-" + std::to_string(dead)));
+    CHECK(!std::filesystem::exists(killed));
+    CHECK(std::filesystem::exists(killed + "-backup/x"));
+    CHECK(std::filesystem::exists(killed + "0/summary.json"));
     REQUIRE(std::filesystem::exists(dir + "/res.partial-" + std::to_string(getpid()) + "/x"));
     std::filesystem::remove_all(dir + "/res.partial-" + std::to_string(getpid()));
+    std::filesystem::remove_all(killed + "-backup");
+    std::filesystem::remove_all(killed + "0");
     CHECK(std::filesystem::exists(dir + "/res/summary.json"));
     ddtest::write_text(dir + "/res/stale.txt", "from before");
     REQUIRE(ddtest::run_command(run + " --out " + dir + "/res", &out) == 0);
@@ -306,6 +318,13 @@ TEST_CASE("dd-run replaces only an output folder it wrote, and never one that ho
     CHECK(!std::filesystem::exists(dir + "/res/stale.txt"));
     for (const auto& e : std::filesystem::directory_iterator(dir))
         CHECK_MESSAGE(e.path().filename().string().find(".partial") == std::string::npos, e.path());
+    // A link as --out is written through: the folder it points to gets the outputs.
+    std::filesystem::create_directory_symlink(dir + "/res", dir + "/res-link");
+    ddtest::write_text(dir + "/res/stale.txt", "from before");
+    REQUIRE(ddtest::run_command(run + " --out " + dir + "/res-link", &out) == 0);
+    CHECK(std::filesystem::is_symlink(dir + "/res-link"));
+    CHECK(std::filesystem::exists(dir + "/res/summary.json"));
+    CHECK(!std::filesystem::exists(dir + "/res/stale.txt"));
 
     // Two clips that would share a sub-folder are refused before anything runs.
     std::filesystem::create_directories(dir + "/b");

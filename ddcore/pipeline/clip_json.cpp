@@ -256,10 +256,11 @@ RawClip load_clip_json(const std::string& path, const ClipLoadOptions& options, 
                     c.err(child(vp, "name"), "\"" + rv.name + "\" must be a plain relative path (no \"..\", \".\" or empty parts; it names output files)");
             } else {
                 // The image path without its extension, as upstream's saver names outputs; an
-                // absolute or "../" path gives camera/file name instead.
+                // absolute or "../" path, or one image used by several views, gives camera/file
+                // name instead.
                 const std::filesystem::path img(sp.image_rel);
                 rv.name = (img.parent_path() / img.stem()).string();
-                if (!safe_name(rv.name)) rv.name = clip.camera_names[size_t(v)] + "/" + img.stem().string();
+                if (!safe_name(rv.name) || names.count(rv.name)) rv.name = clip.camera_names[size_t(v)] + "/" + img.stem().string();
                 if (!safe_name(rv.name))
                     c.err(vp, "the default output name \"" + rv.name +
                                   "\" (camera/image file name) is not a plain relative path; set \"name\"");

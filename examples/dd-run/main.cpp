@@ -214,6 +214,7 @@ int run_one(const std::string& clip_path, const std::string& out_dir, dd_model* 
     ctx.raw = &raw;
     ctx.info = &info;
     try {
+        check_out_folder(out_dir, files_read(info, base));  // again: the run took a while
         replace_out_folder(out_dir, [&](const std::string& folder) { write_clip_outputs(folder, res, ctx); });
     } catch (const dd::Error& e) {
         dd_result_free(res);
@@ -235,8 +236,9 @@ std::vector<std::string> out_folders(const std::vector<std::string>& clips, cons
     for (const std::string& clip : clips) {
         std::string dir = out.empty() ? dirname_of(clip) + "/dd-out" : out;
         if (clips.size() > 1) dir += "/" + stem_of(clip);
+        dir = resolve_out_folder(dir);
         for (size_t k = 0; k < outs.size(); ++k)
-            if (normalized_path(outs[k]) == normalized_path(dir))
+            if (outs[k] == dir)
                 dd::fail("%s and %s would both write to %s (with several clips each gets a sub-folder named after "
                          "its file); rename one, or run them separately",
                          clips[k].c_str(), clip.c_str(), dir.c_str());
@@ -360,7 +362,7 @@ int main(int argc, char** argv) {
         progress.start_clip(clips[i], int(i) + 1, int(clips.size()));
         const int rc = run_one(clips[i], outs[i], model, base, o, progress);
         if (rc != kOk && (worst == kOk || rc == kInterrupted)) worst = rc;
-        if (g_interrupted && rc != kInterrupted) {  // arrived while the outputs were written
+        if (g_interrupted && rc == kOk) {  // arrived while the outputs were written
             progress.error("interrupted after " + clips[i] + " was written");
             worst = kInterrupted;
         }

@@ -6,13 +6,17 @@
 #include <string>
 #include <vector>
 
-// dd::Error, before any work, when `out` cannot or must not be replaced: it is not a folder,
-// holds one of `inputs`, is a folder dd-run did not write, or its parent cannot be written.
+// The folder `--out` names, as one absolute path with every link resolved ("res/", "./res",
+// "link/../res" and a link to a folder all become the folder written): every check and the
+// replacement use this one path. dd::Error for "/".
+std::string resolve_out_folder(const std::string& out);
+
+// dd::Error when the folder at `out` (resolved) cannot or must not be replaced: it is not a
+// folder, holds one of `inputs`, is a folder dd-run did not write, or its parent cannot be
+// written. Run before the work, and again just before the replacement.
 void check_out_folder(const std::string& out, const std::vector<std::string>& inputs);
 
-// Runs `write(folder)` on a temporary folder beside `out`, then puts that folder in the place
-// of `out`. If anything throws, nothing of it is left and `out` is as it was.
+// Runs `write(folder)` on a temporary folder beside `out` (resolved), then puts that folder in
+// the place of `out`; the old one is deleted only once the new one is there. If anything
+// throws, nothing of the new one is left and `out` is as it was.
 void replace_out_folder(const std::string& out, const std::function<void(const std::string&)>& write);
-
-// The same path by another spelling ("a/../b", "./a", links): for comparing output folders.
-std::string normalized_path(const std::string& p);

@@ -4,6 +4,16 @@
 
 #include <nlohmann/json.hpp>
 
+namespace {
+
+// One event per line. Paths and messages may hold bytes that are not UTF-8 (a file name, a
+// quoted byte of a malformed clip.json): those become U+FFFD rather than an exception.
+void json_line(const nlohmann::json& j) {
+    std::fprintf(stderr, "%s\n", j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace).c_str());
+}
+
+} // namespace
+
 void Progress::start_clip(const std::string& clip, int index, int count) {
     clip_ = clip;
     stage_.clear();
@@ -11,7 +21,7 @@ void Progress::start_clip(const std::string& clip, int index, int count) {
     last_ = -1;
     last_pct_ = -1;
     if (style_ == ProgressStyle::Json)
-        std::fprintf(stderr, "%s\n", nlohmann::json{{"event", "clip"}, {"clip", clip}, {"index", index}, {"count", count}}.dump().c_str());
+        json_line({{"event", "clip"}, {"clip", clip}, {"index", index}, {"count", count}});
     else if (style_ != ProgressStyle::Quiet)
         std::fprintf(stderr, "[%d/%d] %s\n", index, count, clip.c_str());
 }
@@ -40,7 +50,7 @@ void Progress::update(const std::string& stage, double fraction) {
     if (style_ == ProgressStyle::Json) {
         nlohmann::json j{{"event", "progress"}, {"stage", stage}, {"fraction", fraction}, {"elapsed_s", elapsed}};
         if (eta >= 0) j["eta_s"] = eta;
-        std::fprintf(stderr, "%s\n", j.dump().c_str());
+        json_line(j);
     } else {
         std::fprintf(stderr, "  %3d%% %s, %.1fs elapsed%s\n", pct, stage.c_str(), elapsed,
                      eta >= 0 ? (", ETA " + std::to_string(int(eta + 0.5)) + "s").c_str() : "");
@@ -50,7 +60,7 @@ void Progress::update(const std::string& stage, double fraction) {
 void Progress::note(const std::string& text) {
     if (style_ == ProgressStyle::Quiet) return;
     if (style_ == ProgressStyle::Bar && last_pct_ >= 0) std::fprintf(stderr, "\n");
-    if (style_ == ProgressStyle::Json) std::fprintf(stderr, "%s\n", nlohmann::json{{"event", "note"}, {"text", text}}.dump().c_str());
+    if (style_ == ProgressStyle::Json) json_line({{"event", "note"}, {"text", text}});
     else std::fprintf(stderr, "  %s\n", text.c_str());
     last_pct_ = -1;
 }
@@ -59,7 +69,7 @@ void Progress::error(const std::string& text) {
     if (style_ == ProgressStyle::Bar && last_pct_ >= 0) std::fprintf(stderr, "\n");
     last_pct_ = -1;
     if (style_ == ProgressStyle::Json)
-        std::fprintf(stderr, "%s\n", nlohmann::json{{"event", "error"}, {"clip", clip_}, {"message", text}}.dump().c_str());
+        json_line({{"event", "error"}, {"clip", clip_}, {"message", text}});
     else
         std::fprintf(stderr, "dd-run: %s\n", text.c_str());
 }
@@ -67,7 +77,7 @@ void Progress::error(const std::string& text) {
 void Progress::finish_clip(double seconds) {
     if (style_ == ProgressStyle::Quiet) return;
     if (style_ == ProgressStyle::Json) {
-        std::fprintf(stderr, "%s\n", nlohmann::json{{"event", "done"}, {"clip", clip_}, {"seconds", seconds}}.dump().c_str());
+        json_line({{"event", "done"}, {"clip", clip_}, {"seconds", seconds}});
         return;
     }
     if (style_ == ProgressStyle::Bar) std::fprintf(stderr, "\n");

@@ -22,8 +22,8 @@ struct Avx2 {
         const vec sign = _mm256_set1_ps(-0.0f);
         return _mm256_or_ps(_mm256_andnot_ps(sign, a), _mm256_and_ps(sign, b));
     }
-    // max returns its second operand when either is NaN: NaN -> 0.
-    static vec relu(vec x) { return _mm256_max_ps(_mm256_setzero_ps(), x); }  // max gives its 2nd operand for NaN
+    // max returns its second operand when either is NaN, so x second keeps NaN (as PyTorch).
+    static vec relu(vec x) { return _mm256_max_ps(_mm256_setzero_ps(), x); }
     static vec exp(vec x) { return vexp::fast_exp(x); }
 };
 

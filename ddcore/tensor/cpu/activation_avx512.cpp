@@ -22,8 +22,8 @@ struct Avx512 {
         const vec sign = _mm512_set1_ps(-0.0f);
         return _mm512_or_ps(_mm512_andnot_ps(sign, a), _mm512_and_ps(sign, b));
     }
-    // max returns its second operand when either is NaN: NaN -> 0.
-    static vec relu(vec x) { return _mm512_max_ps(_mm512_setzero_ps(), x); }  // max gives its 2nd operand for NaN
+    // max returns its second operand when either is NaN, so x second keeps NaN (as PyTorch).
+    static vec relu(vec x) { return _mm512_max_ps(_mm512_setzero_ps(), x); }
     static vec exp(vec x) { return vexp::fast_exp(x); }
 };
 

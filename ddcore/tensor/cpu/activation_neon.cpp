@@ -19,8 +19,8 @@ struct Neon {
     static vec fma(vec a, vec b, vec c) { return vfmaq_f32(c, a, b); }
     static vec abs(vec a) { return vabsq_f32(a); }
     static vec copysign(vec a, vec b) { return vbslq_f32(vdupq_n_u32(0x80000000u), b, a); }
-    // vmaxq would keep NaN; the scalar loop gives 0.
-    static vec relu(vec x) { return vbslq_f32(vcleq_f32(x, vdupq_n_f32(0.0f)), vdupq_n_f32(0.0f), x); }  // NaN stays NaN
+    // 0 where x <= 0; NaN compares false and stays NaN, as in the scalar loop and PyTorch.
+    static vec relu(vec x) { return vbslq_f32(vcleq_f32(x, vdupq_n_f32(0.0f)), vdupq_n_f32(0.0f), x); }
     static vec exp(vec x) { return vexp::fast_exp(x); }
 };
 
