@@ -343,6 +343,12 @@ TEST_CASE("dd-run replaces only an output folder it wrote, and never one that ho
     const json ev = json::parse(last);
     CHECK(ev["event"] == "error");
     CHECK(ev["message"] == dir + ": the output folder holds " + dir + "/clip.json" + reads);
+    // A message quoting a byte that is not UTF-8 is still one JSON line (U+FFFD in its place).
+    ddtest::write_text(dir + "/bytes.json", "{\"version\": 1, \"cameras\": [\"\xff\"");
+    CHECK(ddtest::run_command(ddtest::tool("dd-run") + " " + dir + "/bytes.json --json --model " + tiny_model(), &out) == 2);
+    const json bad = json::parse(out.substr(out.rfind('\n', out.size() - 2) + 1));
+    CHECK(bad["event"] == "error");
+    CHECK(bad["message"].get<std::string>().find("ill-formed UTF-8 byte; last read: '\"\xef\xbf\xbd'") != std::string::npos);
 }
 
 TEST_CASE("dd-run says so when --threads is more than the CPUs, or --gpu has no GPU to pick") {
