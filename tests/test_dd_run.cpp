@@ -335,6 +335,15 @@ TEST_CASE("dd-run replaces only an output folder it wrote, and never one that ho
                      "/two/clip (with several clips each gets a sub-folder named after its file); rename one, or run "
                      "them separately\n");
     CHECK(!std::filesystem::exists(dir + "/two"));
+    // Several clips fill one sub-folder each; that parent is not one clip's output folder.
+    std::filesystem::copy_file(dir + "/clip.json", dir + "/other.json");
+    REQUIRE(ddtest::run_command(ddtest::tool("dd-run") + " " + dir + "/clip.json " + dir + "/other.json --quiet --out " +
+                                    dir + "/two --threads 2 --model " + tiny_model(), &out) == 0);
+    CHECK(std::filesystem::exists(dir + "/two/clip/summary.json"));
+    CHECK(std::filesystem::exists(dir + "/two/other/summary.json"));
+    expect("--out " + dir + "/two", 2,
+           "dd-run: " + dir + "/two: the folder holds the outputs of several clips, one sub-folder each; give one of "
+           "those sub-folders as --out, or a new or empty folder");
 
     // With --json the one error line is a JSON event.
     CHECK(ddtest::run_command(ddtest::tool("dd-run") + " " + dir + "/clip.json --json --out " + dir + " --model " + tiny_model(),

@@ -35,6 +35,14 @@ bool written_by_dd_run(const std::string& dir) {
     }
 }
 
+// A folder dd-run filled with one sub-folder per clip (several clips, one --out).
+bool holds_dd_run_outputs(const std::string& dir) {
+    std::error_code ec;
+    for (const auto& e : fs::directory_iterator(dir, ec))
+        if (e.is_directory(ec) && written_by_dd_run(e.path().string())) return true;
+    return false;
+}
+
 std::string parent_of(const std::string& p) {
     const fs::path parent = fs::path(p).parent_path();
     return parent.empty() ? "." : parent.string();
@@ -88,6 +96,10 @@ void check_out_folder(const std::string& out, const std::vector<std::string>& in
     if (stat(out.c_str(), &st) == 0) {
         if (!S_ISDIR(st.st_mode))
             dd::fail("%s: exists and is not a folder; --out names the folder dd-run writes (and replaces)", out.c_str());
+        if (!is_empty_dir(out) && !written_by_dd_run(out) && holds_dd_run_outputs(out))
+            dd::fail("%s: the folder holds the outputs of several clips, one sub-folder each; give one of those "
+                     "sub-folders as --out, or a new or empty folder",
+                     out.c_str());
         if (!is_empty_dir(out) && !written_by_dd_run(out))
             dd::fail("%s: the folder exists and holds files dd-run did not write (no dd-run summary.json); dd-run "
                      "replaces its output folder as a whole, so choose a new or empty folder, or remove this one",
