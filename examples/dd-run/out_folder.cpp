@@ -96,14 +96,15 @@ void check_out_folder(const std::string& out, const std::vector<std::string>& in
     if (stat(out.c_str(), &st) == 0) {
         if (!S_ISDIR(st.st_mode))
             dd::fail("%s: exists and is not a folder; --out names the folder dd-run writes (and replaces)", out.c_str());
-        if (!is_empty_dir(out) && !written_by_dd_run(out) && holds_dd_run_outputs(out))
-            dd::fail("%s: the folder holds the outputs of several clips, one sub-folder each; give one of those "
-                     "sub-folders as --out, or a new or empty folder",
-                     out.c_str());
-        if (!is_empty_dir(out) && !written_by_dd_run(out))
+        if (!is_empty_dir(out) && !written_by_dd_run(out)) {
+            if (holds_dd_run_outputs(out))
+                dd::fail("%s: the folder holds the outputs of several clips, one sub-folder each; give one of those "
+                         "sub-folders as --out, or a new or empty folder",
+                         out.c_str());
             dd::fail("%s: the folder exists and holds files dd-run did not write (no dd-run summary.json); dd-run "
                      "replaces its output folder as a whole, so choose a new or empty folder, or remove this one",
                      out.c_str());
+        }
     }
     // The first folder up the path that exists must be a folder we may write in.
     std::string up = parent_of(out);
