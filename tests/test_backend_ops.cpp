@@ -487,7 +487,8 @@ TEST_CASE("cuda backend: graph replay after the table buffer moves, a weight cha
     // 3. A first run cancelled after two nodes; the runs after it are complete and right.
     Case k;
     Tensor* xk = k.input(64, 21);
-    Tensor* yk = linear(swiglu(linear(xk, k.weight(DType::F16, 64, 96), k.bias(96))), k.weight(DType::Q4_0, 48, 64),
+    // (the Q4_0 weight's rows are 64 long: whole blocks of 32)
+    Tensor* yk = linear(swiglu(linear(xk, k.weight(DType::F16, 64, 128), k.bias(128))), k.weight(DType::Q4_0, 64, 64),
                         nullptr);
     k.g.output(yk);
     ComputeOptions cancel;
