@@ -26,11 +26,17 @@ struct StageStats {
     double flops = 0;
 };
 
+// One node's time in the last profiled compute (fused epilogue nodes are in their producer's).
+struct NodeTime {
+    const Tensor* node;
+    double seconds;
+};
+
 struct ComputeOptions {
     // Called after each node; returning false cancels the run (compute then throws dd::Error
     // "cancelled"). done counts finished nodes out of total; stage indexes Graph::stages().
     std::function<bool(int done, int total, int stage)> progress;
-    bool profile = false;  // collect OpStats (adds a clock read per node)
+    bool profile = false;  // collect OpStats and NodeTimes (adds a clock read per node)
 };
 
 class Backend {
@@ -46,6 +52,8 @@ public:
     virtual size_t naive_bytes() const = 0;
     virtual const std::vector<OpStats>& stats() const = 0;
     virtual const std::vector<StageStats>& stage_stats() const = 0;
+    // Per node, in run order; valid while the graph lives; empty unless the compute profiled.
+    virtual const std::vector<NodeTime>& node_times() const = 0;
     // Nominal peak FLOP/s of the hardware for this backend's GEMM arithmetic (CPU: f32 FMA on
     // the active ISA x threads at the nominal clock, twice that for cpu:bf16 on AVX512_BF16; GPU: the tensor cores at 16-bit precision,
     // the FP32 cores at F32), for "% of peak" in benchmarks; 0 when unknown.

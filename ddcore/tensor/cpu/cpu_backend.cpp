@@ -53,6 +53,7 @@ void CpuBackend::compute(Graph& g, const ComputeOptions& opt) {
 
     stats_.clear();
     stage_stats_.clear();
+    node_times_.clear();
     for (const std::string& s : g.stages()) stage_stats_.push_back(StageStats{s});
     std::vector<int> slot(int(Op::Resize) + 1, -1);
     const int total = int(plan_.order.size());
@@ -82,6 +83,7 @@ void CpuBackend::compute(Graph& g, const ComputeOptions& opt) {
             stats_[k].flops += node_flops(t);
             stage_stats_[size_t(t->stage)].seconds += sec;
             stage_stats_[size_t(t->stage)].flops += node_flops(t);
+            if (t->op != Op::View) node_times_.push_back(NodeTime{t, sec});
         }
         if (opt.progress && !opt.progress(i + 1, total, t->stage)) fail_as(ErrorKind::Cancelled, "cancelled");
     }

@@ -23,6 +23,7 @@ public:
     size_t naive_bytes() const override { return plan_.naive_bytes; }
     const std::vector<OpStats>& stats() const override { return stats_; }
     const std::vector<StageStats>& stage_stats() const override { return stage_stats_; }
+    const std::vector<NodeTime>& node_times() const override { return node_times_; }
     double peak_flops() const override;
 
 private:
@@ -32,6 +33,7 @@ private:
     std::vector<unsigned char> arena_;
     std::vector<OpStats> stats_;
     std::vector<StageStats> stage_stats_;
+    std::vector<NodeTime> node_times_;
 };
 
 // Runs one non-leaf node whose sources and own storage are in place.

@@ -423,6 +423,7 @@ void CudaBackend::compute(Graph& g, const ComputeOptions& opt) {
 
     stats_.clear();
     stage_stats_.clear();
+    node_times_.clear();
     for (const std::string& s : g.stages()) stage_stats_.push_back(StageStats{s});
     const int total = int(plan.order.size());
     if (opt.profile) {
@@ -471,6 +472,7 @@ void CudaBackend::compute(Graph& g, const ComputeOptions& opt) {
             stats_[size_t(k)].flops += node_flops(t);
             stage_stats_[size_t(t->stage)].seconds += sec;
             stage_stats_[size_t(t->stage)].flops += node_flops(t);
+            if (t->op != Op::View) node_times_.push_back(NodeTime{t, sec});
         }
     }
 }

@@ -28,6 +28,7 @@ public:
     size_t naive_bytes() const override { return naive_bytes_; }
     const std::vector<OpStats>& stats() const override { return stats_; }
     const std::vector<StageStats>& stage_stats() const override { return stage_stats_; }
+    const std::vector<NodeTime>& node_times() const override { return node_times_; }
     double peak_flops() const override;
     // Device memory in use at the end of the last compute (arena, cached weights, scratch pool).
     size_t device_bytes_in_use() const;
@@ -41,6 +42,7 @@ private:
     size_t arena_bytes_ = 0, naive_bytes_ = 0;
     std::vector<OpStats> stats_;
     std::vector<StageStats> stage_stats_;
+    std::vector<NodeTime> node_times_;
 };
 
 // How the tensor-core attention stages key/value tiles: Auto takes Packed (16-bit copies made

@@ -1,0 +1,7 @@
+#pragma once
+#include "tensor/backend.h"
+
+// After a profiled compute: the `top` node shapes that took the most time, summed over the
+// nodes of one op, stage and shapes (e.g. the 42 3x3 256->256 convs at 144x80 of one head),
+// as a Markdown table: where a backend loses its time.
+void print_slowest_shapes(const dd::Backend& backend, const dd::Graph& g, double peak_flops, int top);
