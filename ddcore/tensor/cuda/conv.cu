@@ -1,6 +1,6 @@
 // Convolutions as cuBLAS GEMMs with C = output pixels x output channels (column-major), so each
 // image's result lands straight in NCHW:
-//   conv2d: im2col of a bounded chunk (whole images, or a pixel range of one), then
+//   conv2d: im2col of a bounded chunk (whole images, or a range of output rows of one), then
 //     OUT_n (P x Cout) = COL (P x K) · W (K x Cout). 1x1 stride-1 convs use the image as COL.
 //   conv-transpose, kernel == stride: Y_n (P x Cout·k·k) = X_n (P x Cin) · W, then a scatter
 //     of each pixel's k x k block (no overlap, so no accumulation).
@@ -23,40 +23,51 @@ struct ConvGeom {
     int64_t cin, h, w, kh, kw, sh, sw, ph, pw, ow, K, P;
 };
 
-// col[img][k][p - p0] for images [0, imgs) of x and pixels [p0, p0 + pc). I: the index type,
-// 32-bit whenever the chunk fits (always, under kScratchBudget): the per-element divisions are
-// the kernel's cost, and a 64-bit one takes dozens of instructions.
-template <class T, class I>
-__global__ void k_im2col(const float* x, ConvGeom g64, I p0, I pc, I n, T* col) {
-    const I cin = I(g64.cin), h = I(g64.h), w = I(g64.w), kh = I(g64.kh), kw = I(g64.kw), K = I(g64.K);
-    const I ow = I(g64.ow), sh = I(g64.sh), sw = I(g64.sw), ph = I(g64.ph), pw = I(g64.pw);
-    for (I i = blockIdx.x * I(blockDim.x) + threadIdx.x; i < n; i += I(gridDim.x) * blockDim.x) {
-        const I p = i % pc, rest = i / pc, k = rest % K, img = rest / K;
-        const I ci = k / (kh * kw), kk = k % (kh * kw), ky = kk / kw, kx = kk % kw;
-        const I pp = p0 + p, oy = pp / ow, ox = pp % ow;
-        // Unsigned: a coordinate left of or above the image wraps around to one past its edge.
-        const I iy = oy * sh + ky - ph, ix = ox * sw + kx - pw;
-        float v = 0.0f;
-        if (iy < h && ix < w)
-            v = x[(size_t(img) * cin + ci) * size_t(h) * w + size_t(iy) * w + ix];
-        col[i] = cvt<T>(v);
-    }
+// col[img][k][p] for images [0, imgs) of x and the output rows [oy0, oy0 + rows), p counted
+// from the chunk's first pixel (pc = rows · ow per (img, k) row of col). One block covers a
+// run of output columns of one row for one (img, k): the kernel tap and channel come from the
+// block index, so a thread does no division of its own. (Dividing the flat index into
+// (p, k, img) per element made im2col integer-bound: ~6x the GEMM's time at the heads'
+// shapes.) Grid: x = rows · column blocks, y = k, z = img.
+template <class T>
+__global__ void k_im2col(const float* x, ConvGeom g, int oy0, int xblocks, int64_t pc, T* col) {
+    const int k = int(blockIdx.y), img = int(blockIdx.z);
+    const int taps = int(g.kh * g.kw);
+    const int ci = k / taps, kk = k - ci * taps, ky = kk / int(g.kw), kx = kk - ky * int(g.kw);
+    const int r = int(blockIdx.x) / xblocks;
+    const int ox = (int(blockIdx.x) - r * xblocks) * int(blockDim.x) + int(threadIdx.x);
+    if (ox >= int(g.ow)) return;
+    const int oy = oy0 + r;
+    const int iy = oy * int(g.sh) + ky - int(g.ph), ix = ox * int(g.sw) + kx - int(g.pw);
+    float v = 0.0f;
+    if (unsigned(iy) < unsigned(g.h) && unsigned(ix) < unsigned(g.w))
+        v = x[((int64_t(img) * g.cin + ci) * g.h + iy) * g.w + ix];
+    col[(int64_t(img) * g.K + k) * pc + int64_t(r) * g.ow + ox] = cvt<T>(v);
 }
 
 template <class T>
-void launch_im2col(cudaStream_t s, const float* x, const ConvGeom& g, int64_t p0, int64_t pc, int64_t imgs, T* col) {
-    const int64_t n = imgs * g.K * pc;
-    const unsigned grid = std::min<unsigned>(grid_for(n, 256), 65536u * 8);
-    if (fits_u32(n + p0) && fits_u32(g.P)) k_im2col<T, uint32_t><<<grid, 256, 0, s>>>(x, g, uint32_t(p0), uint32_t(pc), uint32_t(n), col);
-    else k_im2col<T, uint64_t><<<grid, 256, 0, s>>>(x, g, uint64_t(p0), uint64_t(pc), uint64_t(n), col);
+void launch_im2col(cudaStream_t s, const float* x, const ConvGeom& g, int64_t oy0, int64_t rows, int64_t imgs, T* col) {
+    const int block = g.ow <= 32 ? 32 : g.ow <= 64 ? 64 : 128;
+    const int64_t xblocks = (g.ow + block - 1) / block;
+    const dim3 grid(unsigned(rows * xblocks), unsigned(g.K), unsigned(imgs));
+    k_im2col<T><<<grid, block, 0, s>>>(x, g, int(oy0), int(xblocks), rows * g.ow, col);
 }
 
-void im2col(cudaStream_t s, GemmType t, const float* x, const ConvGeom& g, int64_t p0, int64_t pc, int64_t imgs,
+// k_im2col's grid (taps x input channels and images <= 65535) and 32-bit coordinates.
+void check_im2col_limits(const ConvGeom& g, int64_t imgs, const char* name) {
+    if (g.K > 65535 || imgs > 65535 || g.h * g.sh > (int64_t(1) << 30) || g.w * g.sw > (int64_t(1) << 30))
+        fail_as(ErrorKind::Backend,
+                "CUDA conv2d '%s': %lld taps x input channels, %lld images or a %lld x %lld input exceed the "
+                "im2col kernel's limits (65535, 65535, 2^30)",
+                name, (long long)g.K, (long long)imgs, (long long)g.w, (long long)g.h);
+}
+
+void im2col(cudaStream_t s, GemmType t, const float* x, const ConvGeom& g, int64_t oy0, int64_t rows, int64_t imgs,
             void* col) {
     switch (t) {
-    case GemmType::F32: launch_im2col(s, x, g, p0, pc, imgs, static_cast<float*>(col)); break;
-    case GemmType::BF16: launch_im2col(s, x, g, p0, pc, imgs, static_cast<__nv_bfloat16*>(col)); break;
-    case GemmType::F16: launch_im2col(s, x, g, p0, pc, imgs, static_cast<__half*>(col)); break;
+    case GemmType::F32: launch_im2col(s, x, g, oy0, rows, imgs, static_cast<float*>(col)); break;
+    case GemmType::BF16: launch_im2col(s, x, g, oy0, rows, imgs, static_cast<__nv_bfloat16*>(col)); break;
+    case GemmType::F16: launch_im2col(s, x, g, oy0, rows, imgs, static_cast<__half*>(col)); break;
     }
     DD_CUDA_LAUNCHED();
 }
@@ -104,6 +115,7 @@ void run_conv2d(Ctx& c, const Tensor* t) {
     const bool pointwise = g.kh == 1 && g.kw == 1 && g.sh == 1 && g.sw == 1 && g.ph == 0 && g.pw == 0;
     const size_t per_image = size_t(g.K * g.P) * eb;
 
+    if (!(pointwise && gt == GemmType::F32)) check_im2col_limits(g, imgs, t->name.c_str());
     if (pointwise && gt == GemmType::F32) {  // the image already is the column matrix
         gemm(c, gt, false, false, int(g.P), int(cout), int(g.K), in, int(g.P), g.K * g.P, W, int(g.K), 0, out,
              int(g.P), cout * g.P, int(imgs));
@@ -114,19 +126,20 @@ void run_conv2d(Ctx& c, const Tensor* t) {
             const int64_t nb = std::min(chunk, imgs - n0);
             const float* xs = in + n0 * g.cin * g.h * g.w;
             if (pointwise) convert_rows(c.stream, xs, g.K * g.P, nb, g.K * g.P, gt, col.as<void>());
-            else im2col(c.stream, gt, xs, g, 0, g.P, nb, col.as<void>());
+            else im2col(c.stream, gt, xs, g, 0, t->ne[1], nb, col.as<void>());
             gemm(c, gt, false, false, int(g.P), int(cout), int(g.K), col.as<void>(), int(g.P), g.K * g.P, W,
                  int(g.K), 0, out + n0 * cout * g.P, int(g.P), cout * g.P, int(nb));
         }
-    } else {  // large images: pixel ranges of one image at a time
-        const int64_t pc = std::max<int64_t>(256, int64_t(kScratchBudget / (size_t(g.K) * eb)) / 256 * 256);
-        Scratch col(c.stream, size_t(g.K * std::min(pc, g.P)) * eb);
+    } else {  // large images: ranges of whole output rows of one image at a time
+        const int64_t oh = t->ne[1];
+        const int64_t rows = std::clamp<int64_t>(int64_t(kScratchBudget / (size_t(g.K * g.ow) * eb)), 1, oh);
+        Scratch col(c.stream, size_t(g.K * rows * g.ow) * eb);
         for (int64_t n = 0; n < imgs; ++n)
-            for (int64_t p0 = 0; p0 < g.P; p0 += pc) {
-                const int64_t np = std::min(pc, g.P - p0);
-                im2col(c.stream, gt, in + n * g.cin * g.h * g.w, g, p0, np, 1, col.as<void>());
+            for (int64_t oy0 = 0; oy0 < oh; oy0 += rows) {
+                const int64_t nr = std::min(rows, oh - oy0), np = nr * g.ow;
+                im2col(c.stream, gt, in + n * g.cin * g.h * g.w, g, oy0, nr, 1, col.as<void>());
                 gemm(c, gt, false, false, int(np), int(cout), int(g.K), col.as<void>(), int(np), 0, W, int(g.K), 0,
-                     out + n * cout * g.P + p0, int(g.P), 0, 1);
+                     out + n * cout * g.P + oy0 * g.ow, int(g.P), 0, 1);
             }
     }
     if (b) add_bias(c.stream, out, c.f32(b), imgs, cout, g.P);
