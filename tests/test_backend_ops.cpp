@@ -43,7 +43,12 @@ Backend* device(const std::string& name = "cuda") {
     auto it = made.find(name);
     if (it != made.end()) return it->second.get();
     try {
-        return (made[name] = make_backend(name)).get();
+        Backend* b = (made[name] = make_backend(name)).get();
+#ifdef DD_WITH_CUDA
+        // Graph replay is tested in every precision, also where it is off by default.
+        if (auto* cb = dynamic_cast<cuda::CudaBackend*>(b)) cb->set_graphs(true);
+#endif
+        return b;
     } catch (const dd::Error& e) {
         reason = e.what();
         return nullptr;

@@ -84,7 +84,10 @@ struct CudaBackend::Impl {
     int device = 0;
     cudaStream_t stream = nullptr;
     cublasHandle_t blas = nullptr;
-    void* blas_workspace = nullptr;  // shared by cuBLAS and cuBLASLt (one stream: never at once)
+    // cuBLAS's and cuBLASLt's workspaces, one each: a replayed CUDA graph of bf16 GEMMs went
+    // wrong (on an H100, CUDA 13.0) while the two libraries shared one.
+    void* blas_workspace = nullptr;
+    void* lt_workspace = nullptr;
     std::unique_ptr<LtPlans> lt;
     DeviceBuffer arena, inputs, tables;
     // Weights by host address; size and a sample of the bytes guard against an address that
@@ -103,7 +106,7 @@ struct CudaBackend::Impl {
     uint64_t exec_key = 0, last_key = 0;
     uint64_t failed_key = 0;    // a launch sequence that could not be captured: run it eagerly
     uint64_t weights_epoch = 0;  // bumped when a cached weight is replaced (graphs hold its address)
-    bool graphs_enabled = true;  // DD_CUDA_GRAPHS=0 turns replay off
+    bool graphs_enabled = true;  // see CudaBackend::set_graphs
     int64_t replays = 0;         // computes that replayed a captured graph (tests read it)
     double peak_flops = 0;       // nominal, for the precision (see peak_of)
 
@@ -115,6 +118,7 @@ struct CudaBackend::Impl {
         lt.reset();
         if (blas) cublasDestroy(blas);
         if (blas_workspace) cudaFree(blas_workspace);
+        if (lt_workspace) cudaFree(lt_workspace);
         if (stream) cudaStreamDestroy(stream);
     }
 
@@ -305,7 +309,9 @@ CudaBackend::CudaBackend(Precision precision, int device) : impl_(std::make_uniq
     // cuBLAS's workspace is ours, so captured GEMMs never allocate (graph capture forbids it).
     DD_CUDA_CHECK(cudaMalloc(&impl_->blas_workspace, kBlasWorkspace));
     DD_CUBLAS_CHECK(cublasSetWorkspace(impl_->blas, impl_->blas_workspace, kBlasWorkspace));
-    impl_->lt = std::make_unique<LtPlans>(impl_->blas_workspace, kBlasWorkspace);
+    DD_CUDA_CHECK(cudaMalloc(&impl_->lt_workspace, kBlasWorkspace));
+    impl_->lt = std::make_unique<LtPlans>(impl_->lt_workspace, kBlasWorkspace);
+    impl_->graphs_enabled = precision == Precision::F32;
     if (const char* env = std::getenv("DD_CUDA_GRAPHS")) impl_->graphs_enabled = std::strcmp(env, "0") != 0;
     // Plain F32 SGEMM: TF32 would cost the CPU-parity budget (1e-5) by itself.
     DD_CUBLAS_CHECK(cublasSetMathMode(impl_->blas, CUBLAS_DEFAULT_MATH));
@@ -323,6 +329,10 @@ std::string CudaBackend::name() const {
 }
 
 int64_t CudaBackend::graph_replays() const { return impl_->replays; }
+
+void CudaBackend::set_graphs(bool on) { impl_->graphs_enabled = on; }
+
+bool CudaBackend::graphs() const { return impl_->graphs_enabled; }
 
 double CudaBackend::peak_flops() const { return impl_->peak_flops; }
 

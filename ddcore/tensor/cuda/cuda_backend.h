@@ -34,6 +34,12 @@ public:
     size_t device_bytes_in_use() const;
     // How many computes replayed a captured CUDA graph (the third and later identical ones).
     int64_t graph_replays() const;
+    // CUDA graph capture and replay. On by default for F32 only: in bf16 a replayed graph of
+    // small GEMMs gave wrong results on an H100 (docs/cuda.md), and until a fix is confirmed on
+    // a GPU the 16-bit precisions launch every compute eagerly. DD_CUDA_GRAPHS=1|0 sets it
+    // at start-up; the tests turn it on to keep testing replay in every precision.
+    void set_graphs(bool on);
+    bool graphs() const;
 
     struct Impl;
 
