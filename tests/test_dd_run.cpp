@@ -358,6 +358,12 @@ TEST_CASE("dd-run replaces only an output folder it wrote, and never one that ho
     const json bad = json::parse(out.substr(out.rfind('\n', out.size() - 2) + 1));
     CHECK(bad["event"] == "error");
     CHECK(bad["message"].get<std::string>().find("ill-formed UTF-8 byte; last read: '\"\xef\xbf\xbd'") != std::string::npos);
+    // An error before the first clip (here: the model) is an event too, with no "clip".
+    CHECK(ddtest::run_command(ddtest::tool("dd-run") + " " + dir + "/clip.json --json --model " + dir + "/none.gguf", &out) == 3);
+    const json early = json::parse(out.substr(out.rfind('\n', out.size() - 2) + 1));
+    CHECK(early["event"] == "error");
+    CHECK(!early.contains("clip"));
+    CHECK(early["message"] == dir + "/none.gguf: cannot open: No such file or directory");
 }
 
 TEST_CASE("dd-run says so when --threads is more than the CPUs, or --gpu has no GPU to pick") {

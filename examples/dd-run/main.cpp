@@ -295,8 +295,11 @@ int main(int argc, char** argv) {
             o.inputs.push_back(a);
         }
     }
+    // From here on every error is one line through `progress`: a JSON event with --json.
+    Progress progress(o.quiet ? ProgressStyle::Quiet : o.json ? ProgressStyle::Json
+                                                              : isatty(2) ? ProgressStyle::Bar : ProgressStyle::Lines);
     if (o.inputs.empty()) {
-        std::fputs("dd-run: no clip given: dd-run CLIP.json|DIR [...] (see dd-run --help)\n", stderr);
+        progress.error("no clip given: dd-run CLIP.json|DIR [...] (see dd-run --help)");
         return kBadInput;
     }
     std::vector<std::string> clips, outs;
@@ -304,11 +307,9 @@ int main(int argc, char** argv) {
         clips = expand_inputs(o.inputs);
         outs = out_folders(clips, o.out);
     } catch (const dd::Error& e) {
-        std::fprintf(stderr, "dd-run: %s\n", e.what());
+        progress.error(e.what());
         return kBadInput;
     }
-    Progress progress(o.quiet ? ProgressStyle::Quiet : o.json ? ProgressStyle::Json
-                                                              : isatty(2) ? ProgressStyle::Bar : ProgressStyle::Lines);
     // The model: --model, else the first clip's "model", else gguf-weights/.
     std::string model_path = o.model;
     if (model_path.empty()) {
@@ -319,15 +320,14 @@ int main(int argc, char** argv) {
             dd::load_clip_json(clips[0], lo, &info);
             model_path = info.model;
         } catch (const dd::Error& e) {
-            std::fprintf(stderr, "dd-run: %s\n", e.what());
+            progress.error(e.what());
             return kBadInput;
         }
     }
     if (model_path.empty()) model_path = find_default_model();
     if (model_path.empty()) {
-        std::fprintf(stderr,
-                     "dd-run: no model given: pass --model F.gguf, set \"model\" in the clip.json, or put a GGUF file in "
-                     "gguf-weights/ (gguf-weights/README.md explains how to download and convert the real weights)\n");
+        progress.error("no model given: pass --model F.gguf, set \"model\" in the clip.json, or put a GGUF file in "
+                       "gguf-weights/ (gguf-weights/README.md explains how to download and convert the real weights)");
         return kBadModel;
     }
     dd_model_params mp = dd_model_default_params();
@@ -337,7 +337,7 @@ int main(int argc, char** argv) {
     mp.gpu_device = o.gpu < 0 ? 0 : o.gpu;
     dd_model* model = nullptr;
     if (dd_model_load(model_path.c_str(), &mp, &model) != DD_OK) {
-        std::fprintf(stderr, "dd-run: %s\n", dd_last_error());
+        progress.error(dd_last_error());
         return kBadModel;
     }
     RunContext base;

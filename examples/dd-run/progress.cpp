@@ -68,10 +68,13 @@ void Progress::note(const std::string& text) {
 void Progress::error(const std::string& text) {
     if (style_ == ProgressStyle::Bar && last_pct_ >= 0) std::fprintf(stderr, "\n");
     last_pct_ = -1;
-    if (style_ == ProgressStyle::Json)
-        json_line({{"event", "error"}, {"clip", clip_}, {"message", text}});
-    else
+    if (style_ == ProgressStyle::Json) {
+        nlohmann::json j{{"event", "error"}, {"message", text}};
+        if (!clip_.empty()) j["clip"] = clip_;  // none yet: the arguments, the model
+        json_line(j);
+    } else {
         std::fprintf(stderr, "dd-run: %s\n", text.c_str());
+    }
 }
 
 void Progress::finish_clip(double seconds) {

@@ -12,8 +12,8 @@ public:
     void start_clip(const std::string& clip, int index, int count);
     void update(const std::string& stage, double fraction);  // fraction of the network done
     void note(const std::string& text);                      // one line, e.g. the chosen mode
-    // The clip's one error line ("dd-run: " + text), a JSON event with --json; shown even with
-    // --quiet. Ends a live bar's line first.
+    // The one error line ("dd-run: " + text), a JSON event with --json (with the clip, once one
+    // has started); shown even with --quiet. Ends a live bar's line first.
     void error(const std::string& text);
     void finish_clip(double seconds);
 
