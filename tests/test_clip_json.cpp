@@ -220,6 +220,9 @@ TEST_CASE("clip.json: views, K, pose, convention, names") {
     f.expect(j, "frames[0].views[0].pose: the rotation part is not orthonormal (max |RᵀR − I| = 3)");
     j["frames"][0]["views"][0]["pose"] = mat({1, 0, 0, 0, 0, 1, 0, 0, 0, 0, -1, 0, 0, 0, 0, 1}, 4, 4);
     f.expect(j, "frames[0].views[0].pose: the rotation part is a reflection (determinant −1)");
+    j["frames"][0]["views"][0]["pose"] = mat({1, 0, 0, 1e38, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1}, 4, 4);
+    f.expect(j, "frames[0].views[0].pose: the translation (1e+38, 0, 0) is beyond 1e+09 m from the origin (poses are in "
+                "metres)");
     j = f.clip;
     j.erase("convention");
     f.expect(j, "frames[0].views[0].convention: missing (\"cam_to_world\" or \"world_to_cam\", here or at the top level)");

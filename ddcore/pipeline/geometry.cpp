@@ -111,6 +111,12 @@ std::string pose_problem(const Mat4& m) {
                        double(m[1]) * (double(m[4]) * m[10] - double(m[6]) * m[8]) +
                        double(m[2]) * (double(m[4]) * m[9] - double(m[5]) * m[8]);
     if (det < 0) return "the rotation part is a reflection (determinant −1)";
+    // Metres: anything farther is a unit or parsing mistake, and its inverse loses the rotation
+    // to rounding (the 4x4 inverse would call it singular).
+    const double reach = std::fmax(std::fabs(m[3]), std::fmax(std::fabs(m[7]), std::fabs(m[11])));
+    if (reach > kMaxTranslation)
+        return strfmt("the translation (%g, %g, %g) is beyond %g m from the origin (poses are in metres)", m[3], m[7],
+                      m[11], kMaxTranslation);
     return {};
 }
 

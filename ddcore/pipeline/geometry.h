@@ -27,8 +27,11 @@ Mat4 rigid_inverse(const Mat4& m);
 Mat4d transform_from_quaternion(const std::array<double, 3>& t, const std::array<double, 4>& wxyz,
                                 const std::string& what);
 
+// The farthest a pose may sit from the world origin, in metres (a million km).
+constexpr double kMaxTranslation = 1e9;
 // Empty when m is a usable camera pose (finite, last row 0 0 0 1, orthonormal rotation with
-// det +1 within 1e-3); otherwise the reason, for an error message.
+// det +1 within 1e-3, translation within kMaxTranslation); otherwise the reason, for an error
+// message.
 std::string pose_problem(const Mat4& m);
 // Empty when K is a usable pinhole matrix (finite, fx > 0, fy > 0, last row 0 0 1).
 std::string intrinsics_problem(const std::array<float, 9>& K);
