@@ -141,6 +141,10 @@ TEST_CASE("clip.json: malformed files") {
     ddtest::write_text(f.path, "{\"version\": 1,\n \"x\": [1,\n   1e999]}");
     CHECK_THROWS_WITH(load_clip_json(f.path),
                       (f.path + ": malformed JSON at line 3, column 4: number 1e999 is not a finite float32 number").c_str());
+    // The same text inside a string earlier in the file is not the number.
+    ddtest::write_text(f.path, "{\"_note\": \"1e999 \\\" 1e999\", \"a\": 2,\n \"x\": [1, 1e999]}");
+    CHECK_THROWS_WITH(load_clip_json(f.path),
+                      (f.path + ": malformed JSON at line 2, column 11: number 1e999 is not a finite float32 number").c_str());
     ddtest::write_text(f.path, "");
     CHECK_THROWS_WITH(load_clip_json(f.path),
                       (f.path + ": malformed JSON at line 1, column 1: syntax error while parsing value - unexpected end "

@@ -1,6 +1,7 @@
 #include "pipeline/clip_json.h"
 
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <map>
 #include <nlohmann/json.hpp>
@@ -148,6 +149,26 @@ bool safe_name(const std::string& n) {
     return true;
 }
 
+// Where `lit` first stands as a number token of the JSON text, outside any string and not
+// part of a longer token (a name like "1e400" must not be taken for the number); npos if nowhere.
+size_t find_number_token(const std::string& text, const std::string& lit) {
+    auto delimits = [](char ch) { return std::strchr(" \t\r\n,:[]{}", ch) != nullptr; };
+    bool in_string = false;
+    for (size_t i = 0; i < text.size(); ++i) {
+        const char ch = text[i];
+        if (in_string) {
+            if (ch == '\\') ++i;
+            else if (ch == '"') in_string = false;
+        } else if (ch == '"') {
+            in_string = true;
+        } else if ((i == 0 || delimits(text[i - 1])) && text.compare(i, lit.size(), lit) == 0 &&
+                   (i + lit.size() == text.size() || delimits(text[i + lit.size()]))) {
+            return i;
+        }
+    }
+    return std::string::npos;
+}
+
 } // namespace
 
 RawClip load_clip_json(const std::string& path) { return load_clip_json(path, ClipLoadOptions{}, nullptr); }
@@ -172,7 +193,7 @@ RawClip load_clip_json(const std::string& path, const ClipLoadOptions& options, 
         if (q2 != std::string::npos) {
             const std::string lit = what.substr(q1 + 1, q2 - q1 - 1);
             const std::string text(bytes.begin(), bytes.end());
-            const size_t p = text.find(lit);
+            const size_t p = find_number_token(text, lit);
             if (p != std::string::npos) {
                 size_t line = 1, col = 1;
                 for (size_t i = 0; i < p; ++i) text[i] == '\n' ? (++line, col = 1) : ++col;
