@@ -19,6 +19,8 @@ template <> __device__ __forceinline__ float cvt<float>(float v) { return v; }
 template <> __device__ __forceinline__ __half cvt<__half>(float v) { return __float2half_rn(v); }
 template <> __device__ __forceinline__ __nv_bfloat16 cvt<__nv_bfloat16>(float v) { return __float2bfloat16_rn(v); }
 
+constexpr int64_t kMaxGridYZ = 65535;
+
 struct ConvGeom {
     int64_t cin, h, w, kh, kw, sh, sw, ph, pw, ow, K, P;
 };
@@ -26,12 +28,12 @@ struct ConvGeom {
 // col[img][k][p] for images [0, imgs) of x and the output rows [oy0, oy0 + rows), p counted
 // from the chunk's first pixel (pc = rows · ow per (img, k) row of col). One block covers a
 // run of output columns of one row for one (img, k): the kernel tap and channel come from the
-// block index, so a thread does no division of its own. (Dividing the flat index into
-// (p, k, img) per element made im2col integer-bound: ~6x the GEMM's time at the heads'
-// shapes.) Grid: x = rows · column blocks, y = k, z = img.
+// block index, so a thread does no division of its own (splitting a flat index into
+// (p, k, img) took ~10 integer divisions per element). Grid: x = rows · column blocks,
+// y = k - k0, z = img.
 template <class T>
-__global__ void k_im2col(const float* x, ConvGeom g, int oy0, int xblocks, int64_t pc, T* col) {
-    const int k = int(blockIdx.y), img = int(blockIdx.z);
+__global__ void k_im2col(const float* x, ConvGeom g, int oy0, int xblocks, int64_t pc, int k0, T* col) {
+    const int k = k0 + int(blockIdx.y), img = int(blockIdx.z);
     const int taps = int(g.kh * g.kw);
     const int ci = k / taps, kk = k - ci * taps, ky = kk / int(g.kw), kx = kk - ky * int(g.kw);
     const int r = int(blockIdx.x) / xblocks;
@@ -49,17 +51,19 @@ template <class T>
 void launch_im2col(cudaStream_t s, const float* x, const ConvGeom& g, int64_t oy0, int64_t rows, int64_t imgs, T* col) {
     const int block = g.ow <= 32 ? 32 : g.ow <= 64 ? 64 : 128;
     const int64_t xblocks = (g.ow + block - 1) / block;
-    const dim3 grid(unsigned(rows * xblocks), unsigned(g.K), unsigned(imgs));
-    k_im2col<T><<<grid, block, 0, s>>>(x, g, int(oy0), int(xblocks), rows * g.ow, col);
+    for (int64_t k0 = 0; k0 < g.K; k0 += kMaxGridYZ) {  // grid y and z stop at 65535
+        const dim3 grid(unsigned(rows * xblocks), unsigned(std::min(kMaxGridYZ, g.K - k0)), unsigned(imgs));
+        k_im2col<T><<<grid, block, 0, s>>>(x, g, int(oy0), int(xblocks), rows * g.ow, int(k0), col);
+    }
 }
 
-// k_im2col's grid (taps x input channels and images <= 65535) and 32-bit coordinates.
-void check_im2col_limits(const ConvGeom& g, int64_t imgs, const char* name) {
-    if (g.K > 65535 || imgs > 65535 || g.h * g.sh > (int64_t(1) << 30) || g.w * g.sw > (int64_t(1) << 30))
+// k_im2col's 32-bit coordinates.
+void check_im2col_limits(const ConvGeom& g, const char* name) {
+    constexpr int64_t lim = int64_t(1) << 30;
+    if (g.K >= lim || g.h * g.sh >= lim || g.w * g.sw >= lim)
         fail_as(ErrorKind::Backend,
-                "CUDA conv2d '%s': %lld taps x input channels, %lld images or a %lld x %lld input exceed the "
-                "im2col kernel's limits (65535, 65535, 2^30)",
-                name, (long long)g.K, (long long)imgs, (long long)g.w, (long long)g.h);
+                "CUDA conv2d '%s': %lld taps x input channels or a %lld x %lld input exceed the im2col kernel's 2^30",
+                name, (long long)g.K, (long long)g.w, (long long)g.h);
 }
 
 void im2col(cudaStream_t s, GemmType t, const float* x, const ConvGeom& g, int64_t oy0, int64_t rows, int64_t imgs,
@@ -115,12 +119,12 @@ void run_conv2d(Ctx& c, const Tensor* t) {
     const bool pointwise = g.kh == 1 && g.kw == 1 && g.sh == 1 && g.sw == 1 && g.ph == 0 && g.pw == 0;
     const size_t per_image = size_t(g.K * g.P) * eb;
 
-    if (!(pointwise && gt == GemmType::F32)) check_im2col_limits(g, imgs, t->name.c_str());
+    if (!(pointwise && gt == GemmType::F32)) check_im2col_limits(g, t->name.c_str());
     if (pointwise && gt == GemmType::F32) {  // the image already is the column matrix
         gemm(c, gt, false, false, int(g.P), int(cout), int(g.K), in, int(g.P), g.K * g.P, W, int(g.K), 0, out,
              int(g.P), cout * g.P, int(imgs));
     } else if (per_image <= kScratchBudget) {  // whole images per GEMM
-        const int64_t chunk = std::clamp<int64_t>(int64_t(kScratchBudget / per_image), 1, imgs);
+        const int64_t chunk = std::clamp<int64_t>(int64_t(kScratchBudget / per_image), 1, std::min(imgs, kMaxGridYZ));
         Scratch col(c.stream, per_image * size_t(chunk));
         for (int64_t n0 = 0; n0 < imgs; n0 += chunk) {
             const int64_t nb = std::min(chunk, imgs - n0);
