@@ -369,6 +369,28 @@ TEST_CASE("cuda backend: attention in bf16 and f16 (tensor cores for head size 6
 #endif
 }
 
+TEST_CASE("cuda backend: a profiled compute times every node once, in run order") {
+    if (!have_device()) return;
+    Case c;
+    Tensor* x = c.input(64, 9);
+    Tensor* a = relu(x);
+    Tensor* b = exp(reshape(a, 576));  // the reshape is a view: no time of its own
+    Tensor* y = linear(reshape(b, 64, 9), c.weight(DType::F32, 64, 16), c.bias(16));
+    c.g.output(y);
+    Backend* dev = device();
+    ComputeOptions opt;
+    opt.profile = true;
+    dev->compute(c.g, opt);
+    const std::vector<NodeTime>& times = dev->node_times();
+    REQUIRE(times.size() == 3);
+    CHECK(times[0].node == a);
+    CHECK(times[1].node == b);
+    CHECK(times[2].node == y);
+    for (const NodeTime& t : times) CHECK(t.seconds > 0);
+    dev->compute(c.g);
+    CHECK(dev->node_times().empty());
+}
+
 TEST_CASE("cuda backend: resize bilinear (both conventions) and bicubic scale") {
     if (!have_device()) return;
     Case c;

@@ -515,6 +515,27 @@ TEST_CASE("planner: a ViT-like chain reuses memory and still computes the right 
     CHECK(peak >= size_t(4 * C * L * 4));  // at least the widest live tensor
 }
 
+TEST_CASE("a profiled compute times every node once, in run order; an unprofiled one none") {
+    Graph g;
+    Tensor* x = filled(g, 8, 8, 1, 1, 26, "x");
+    Tensor* a = relu(x);
+    Tensor* b = exp(reshape(a, 64));  // the reshape is a view: no time of its own
+    Tensor* c = relu(b);
+    g.output(c);
+    auto be = make_backend("cpu", 1);
+    ComputeOptions opt;
+    opt.profile = true;
+    be->compute(g, opt);
+    const std::vector<NodeTime>& times = be->node_times();
+    REQUIRE(times.size() == 3);
+    CHECK(times[0].node == a);
+    CHECK(times[1].node == b);
+    CHECK(times[2].node == c);
+    for (const NodeTime& t : times) CHECK(t.seconds >= 0);
+    be->compute(g);
+    CHECK(be->node_times().empty());
+}
+
 TEST_CASE("progress callback sees every node and can cancel") {
     Graph g;
     Tensor* x = filled(g, 8, 8, 1, 1, 26, "x");
