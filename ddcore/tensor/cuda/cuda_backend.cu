@@ -84,8 +84,9 @@ struct CudaBackend::Impl {
     int device = 0;
     cudaStream_t stream = nullptr;
     cublasHandle_t blas = nullptr;
-    // cuBLAS's and cuBLASLt's workspaces, one each: a replayed CUDA graph of bf16 GEMMs went
-    // wrong (on an H100, CUDA 13.0) while the two libraries shared one.
+    // cuBLAS's and cuBLASLt's workspaces, one each: GEMMs sharing a workspace are a known source
+    // of wrong results in replayed CUDA graphs, and a bf16 replay went wrong here (H100, CUDA
+    // 13.0) while the two libraries shared one (docs/cuda.md).
     void* blas_workspace = nullptr;
     void* lt_workspace = nullptr;
     std::unique_ptr<LtPlans> lt;
@@ -331,8 +332,6 @@ std::string CudaBackend::name() const {
 int64_t CudaBackend::graph_replays() const { return impl_->replays; }
 
 void CudaBackend::set_graphs(bool on) { impl_->graphs_enabled = on; }
-
-bool CudaBackend::graphs() const { return impl_->graphs_enabled; }
 
 double CudaBackend::peak_flops() const { return impl_->peak_flops; }
 

@@ -39,7 +39,6 @@ public:
     // a GPU the 16-bit precisions launch every compute eagerly. DD_CUDA_GRAPHS=1|0 sets it
     // at start-up; the tests turn it on to keep testing replay in every precision.
     void set_graphs(bool on);
-    bool graphs() const;
 
     struct Impl;
 
