@@ -189,7 +189,7 @@ int bench_model(const std::vector<std::string>& args) {
     for (const OpStats& s : ops)
         std::printf("| %s | %d | %.3f | %.1f | %s |\n", op_name(s.op), s.count, s.seconds,
                     s.seconds > 0 ? s.flops * 1e-9 / s.seconds : 0.0, pct(s.flops, s.seconds).c_str());
-    print_slowest_shapes(*backend, g, peak, 20);
+    print_slowest_shapes(*backend, g, pct, 20);
     const bool on_cpu = backend->name().rfind("cpu", 0) == 0;
     const bool bf16_dot = backend->name() == "cpu:bf16" && cpu::bf16_dot_active();
     if (on_cpu)
