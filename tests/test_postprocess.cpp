@@ -12,6 +12,7 @@
 
 #include "model/hparams.h"
 #include "pipeline/postprocess.h"
+#include "pipeline/quantile.h"
 #include "tensor/error.h"
 #include "tensor/safetensors.h"
 #include "test_util.h"
@@ -89,6 +90,59 @@ TEST_CASE("postprocess: drivingdepth-tiny nested.* and output.*") {
     CHECK(e_depth <= 2e-4);
     CHECK(e_org <= 2e-4);
     CHECK(e_conf == 0.0);
+}
+
+// torch.quantile's rule over a full sort: the reference for the radix selection.
+static float sorted_quantile(std::vector<float> v, float q) {
+    std::sort(v.begin(), v.end());
+    const float rank = q * float(v.size() - 1);
+    const size_t lo = std::min(size_t(rank), v.size() - 1), hi = std::min(size_t(std::ceil(rank)), v.size() - 1);
+    const float below = v[lo], above = v[hi], t = rank - float(lo);
+    return t < 0.5f ? below + t * (above - below) : above - (above - below) * (1.0f - t);
+}
+
+TEST_CASE("quantile_linear: radix selection equals a full sort") {
+    std::mt19937 rng(11);
+    // Few distinct values (order statistics lo and lo + 1 often in different buckets), wide
+    // and mixed-sign ranges (many buckets), values straddling a bucket edge.
+    const std::vector<std::vector<float>> pools = {{1.0f, 2.0f, 2.0f, 7.5f}, {-3.0f, -0.0f, 0.0f, 4.0f}};
+    for (int trial = 0; trial < 300; ++trial) {
+        const size_t n = 1 + rng() % 3000;
+        std::vector<float> v(n);
+        std::vector<uint8_t> skip(n);
+        for (size_t i = 0; i < n; ++i) {
+            switch (trial % 4) {
+            case 0: v[i] = pools[0][rng() % 4]; break;
+            case 1: v[i] = pools[1][rng() % 4]; break;
+            case 2: v[i] = std::ldexp(float(rng() % 1000) - 500.0f, int(rng() % 40) - 20); break;
+            default: v[i] = 1.0f + float(rng() % 64) * 0x1p-10f; break;  // 1 .. 1.06: one or two buckets
+            }
+            skip[i] = rng() % 3 == 0;
+        }
+        std::vector<float> kept;
+        for (size_t i = 0; i < n; ++i)
+            if (!skip[i]) kept.push_back(v[i]);
+        for (float q : {0.0f, 0.01f, 0.37f, 0.5f, 0.99f, 1.0f}) {
+            INFO("trial " << trial << ", n " << n << ", q " << q);
+            float got = -1;
+            CHECK(quantile_linear(v.data(), nullptr, int64_t(n), q, &got));
+            CHECK(got == sorted_quantile(v, q));
+            if (kept.empty()) {
+                CHECK_FALSE(quantile_linear(v.data(), skip.data(), int64_t(n), q, &got));
+            } else {
+                CHECK(quantile_linear(v.data(), skip.data(), int64_t(n), q, &got));
+                CHECK(got == sorted_quantile(kept, q));
+            }
+        }
+    }
+    float r = 0;
+    const std::vector<float> with_nan = {1.0f, std::nanf(""), 3.0f};
+    CHECK(quantile_linear(with_nan.data(), nullptr, 3, 0.5f, &r));
+    CHECK(std::isnan(r));  // as torch.quantile
+    const std::vector<uint8_t> skip_nan = {0, 1, 0};
+    CHECK(quantile_linear(with_nan.data(), skip_nan.data(), 3, 0.5f, &r));
+    CHECK(r == 2.0f);
+    CHECK_THROWS_WITH(quantile_linear(std::vector<float>{}, 0.5f), "quantile of an empty set");
 }
 
 TEST_CASE("postprocess: quantile, cap and sky fill on small inputs") {

@@ -11,23 +11,23 @@ namespace dd {
 
 std::vector<uint8_t> sky_mask_from(const float* sky, int64_t n, float threshold) {
     std::vector<uint8_t> m(static_cast<size_t>(n));
+#pragma omp parallel for schedule(static)
     for (int64_t i = 0; i < n; ++i) m[i] = sky[i] >= threshold;
     return m;
 }
 
 std::vector<uint8_t> roe_align_mask(const float* lidar, const uint8_t* sky_mask, int64_t n, float lidar_min) {
     std::vector<uint8_t> m(static_cast<size_t>(n));
+#pragma omp parallel for schedule(static)
     for (int64_t i = 0; i < n; ++i) m[i] = lidar[i] > lidar_min && !sky_mask[i];
     return m;
 }
 
 float non_sky_quantile(const float* depth, const uint8_t* sky_mask, int64_t n, float q) {
-    std::vector<float> v;
-    v.reserve(size_t(n));
-    for (int64_t i = 0; i < n; ++i)
-        if (!sky_mask[i]) v.push_back(depth[i]);
-    if (v.empty()) fail("sky fill: every one of the %lld pixels is sky, so there is no depth to fill it with", (long long)n);
-    return quantile_linear(v, q);
+    float r = 0;
+    if (!quantile_linear(depth, sky_mask, n, q, &r))
+        fail("sky fill: every one of the %lld pixels is sky, so there is no depth to fill it with", (long long)n);
+    return r;
 }
 
 PostprocessOptions postprocess_options(const PreprocParams& pre) {
@@ -53,25 +53,35 @@ NestedOutputs postprocess_nested(const NestedInputs& in, const PostprocessOption
     NestedOutputs out;
     out.sky_mask = sky_mask_from(in.sky, n, opt.sky_threshold);
     out.align_mask = roe_align_mask(in.lidar, out.sky_mask.data(), n, opt.lidar_min);
+    // The per-pixel passes run on every core: a 4 x 6 clip has 3.4 M pixels, and on a GPU this
+    // host work is a tenth of the clip's time. Each pixel is independent, so the results are
+    // the same for any thread count.
     out.depth_corrected.resize(size_t(n));
-    for (int64_t i = 0; i < n; ++i) out.depth_corrected[i] = in.prior_depth[i] * in.pix_scale[i];
+    float* dc = out.depth_corrected.data();
+#pragma omp parallel for schedule(static)
+    for (int64_t i = 0; i < n; ++i) dc[i] = in.prior_depth[i] * in.pix_scale[i];
 
     out.roe = roe_global_scale(out.depth_corrected.data(), in.lidar, out.align_mask.data(), in.n_images, in.height,
                                in.width, opt.roe);
     const float s = out.roe.scale;
     out.depth.resize(size_t(n)), out.org_depth.resize(size_t(n));
+    float *depth = out.depth.data(), *org = out.org_depth.data();
+#pragma omp parallel for schedule(static)
     for (int64_t i = 0; i < n; ++i) {
-        out.depth[i] = s * out.depth_corrected[i];
-        out.org_depth[i] = s * in.prior_depth[i];
+        depth[i] = s * dc[i];
+        org[i] = s * in.prior_depth[i];
     }
 
     // The fill value comes from the scaled depth before any sky pixel is overwritten.
     out.sky_depth = std::min(non_sky_quantile(out.depth.data(), out.sky_mask.data(), n, opt.sky_quantile), opt.sky_cap);
-    if (in.prior_conf) out.depth_conf.assign(in.prior_conf, in.prior_conf + n);
+    if (in.prior_conf) out.depth_conf.resize(size_t(n));
+    const uint8_t* sky = out.sky_mask.data();
+    float* conf = in.prior_conf ? out.depth_conf.data() : nullptr;
+    const float fill = out.sky_depth;
+#pragma omp parallel for schedule(static)
     for (int64_t i = 0; i < n; ++i) {
-        if (!out.sky_mask[i]) continue;
-        out.depth[i] = out.sky_depth;
-        if (in.prior_conf) out.depth_conf[i] = 1.0f;
+        if (sky[i]) depth[i] = fill;
+        if (conf) conf[i] = sky[i] ? 1.0f : in.prior_conf[i];
     }
     return out;
 }

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <exception>
 
 #include "pipeline/masked_resize.h"
 #include "tensor/error.h"
@@ -35,23 +36,29 @@ struct SortedKinks {
     std::vector<double> px, py;
 };
 
-SortedKinks sort_kinks(std::vector<Kink>& v) {
-    std::sort(v.begin(), v.end(), [](const Kink& a, const Kink& b) { return a.key < b.key; });
-    SortedKinks s;
-    s.key.resize(v.size());
-    s.px.assign(v.size() + 1, 0.0), s.py.assign(v.size() + 1, 0.0);
-    double sx = 0, cx = 0, sy = 0, cy = 0;
-    auto add = [](double& sum, double& comp, double x) {
-        const double t = sum + x;
-        comp += std::fabs(sum) >= std::fabs(x) ? (sum - t) + x : (x - t) + sum;
-        sum = t;
-    };
-    for (size_t k = 0; k < v.size(); ++k) {
-        s.key[k] = v[k].key;
-        add(sx, cx, v[k].wx), add(sy, cy, v[k].wy);
-        s.px[k + 1] = sx + cx, s.py[k + 1] = sy + cy;
+// Sorts the three kink lists at once (one thread each; a 4 x 6 clip has 393 k samples per
+// list), then builds each one's keys and prefix sums.
+void sort_kinks(std::vector<Kink>* lists[3], SortedKinks out[3]) {
+#pragma omp parallel for schedule(static, 1)
+    for (int l = 0; l < 3; ++l)
+        std::sort(lists[l]->begin(), lists[l]->end(), [](const Kink& a, const Kink& b) { return a.key < b.key; });
+    for (int l = 0; l < 3; ++l) {
+        const std::vector<Kink>& v = *lists[l];
+        SortedKinks& s = out[l];
+        s.key.resize(v.size());
+        s.px.assign(v.size() + 1, 0.0), s.py.assign(v.size() + 1, 0.0);
+        double sx = 0, cx = 0, sy = 0, cy = 0;
+        auto add = [](double& sum, double& comp, double x) {
+            const double t = sum + x;
+            comp += std::fabs(sum) >= std::fabs(x) ? (sum - t) + x : (x - t) + sum;
+            sum = t;
+        };
+        for (size_t k = 0; k < v.size(); ++k) {
+            s.key[k] = v[k].key;
+            add(sx, cx, v[k].wx), add(sy, cy, v[k].wy);
+            s.px[k + 1] = sx + cx, s.py[k + 1] = sy + cy;
+        }
     }
-    return s;
 }
 
 } // namespace
@@ -84,7 +91,10 @@ RoeFit truncated_l1_scale(const float* x_in, const float* y_in, const float* w_i
         kc[k] = {(wy[k] + trunc) / std::max(wx[k], kEps), wx[k], wy[k]};
         x_total += wx[k], y_total += std::fabs(wy[k]);
     }
-    const SortedKinks A = sort_kinks(ka), B = sort_kinks(kb), C = sort_kinks(kc);
+    std::vector<Kink>* lists[3] = {&ka, &kb, &kc};
+    SortedKinks sorted[3];
+    sort_kinks(lists, sorted);
+    const SortedKinks &A = sorted[0], &B = sorted[1], &C = sorted[2];
 
     // Walk the distinct ratios upwards; (b_lt, b_le, c_lt, c_le) count kinks < a and <= a.
     struct Minimum {
@@ -170,15 +180,24 @@ RoeSamples roe_downsample(const float* pred, const float* gt, const uint8_t* mas
     const size_t hw = size_t(height) * width, lr = size_t(res_h) * res_w;
     RoeSamples s;
     s.pred.resize(n_views * lr), s.gt.resize(n_views * lr), s.weight.resize(n_views * lr), s.src.resize(n_views * lr);
-    for (int64_t v = 0; v < n_views; ++v) {  // cheap (a few MFLOP per clip): no threads needed
-        const MaskedResize r = masked_nearest_resize(mask + v * hw, height, width, res_h, res_w);
-        r.gather(pred + v * hw, s.pred.data() + v * lr);
-        r.gather(gt + v * hw, s.gt.data() + v * lr);
-        for (size_t k = 0; k < lr; ++k) {
-            s.weight[v * lr + k] = r.valid[k] ? 1.0f : 0.0f;
-            s.src[v * lr + k] = r.src[k];
+    // One view per thread; an exception (out of memory) is passed on after the loop.
+    std::vector<std::exception_ptr> failed(static_cast<size_t>(n_views));
+#pragma omp parallel for schedule(dynamic, 1)
+    for (int64_t v = 0; v < n_views; ++v) {
+        try {
+            const MaskedResize r = masked_nearest_resize(mask + v * hw, height, width, res_h, res_w);
+            r.gather(pred + v * hw, s.pred.data() + v * lr);
+            r.gather(gt + v * hw, s.gt.data() + v * lr);
+            for (size_t k = 0; k < lr; ++k) {
+                s.weight[v * lr + k] = r.valid[k] ? 1.0f : 0.0f;
+                s.src[v * lr + k] = r.src[k];
+            }
+        } catch (...) {
+            failed[size_t(v)] = std::current_exception();
         }
     }
+    for (const std::exception_ptr& e : failed)
+        if (e) std::rethrow_exception(e);
     return s;
 }
 
