@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <cstring>
+#include <sstream>
 
 #include "tensor/backend.h"
 #include "tensor/error.h"
@@ -513,6 +514,26 @@ TEST_CASE("planner: a ViT-like chain reuses memory and still computes the right 
     MESSAGE("peak " << peak << " bytes, without reuse " << naive);
     CHECK(peak * 8 < naive);
     CHECK(peak >= size_t(4 * C * L * 4));  // at least the widest live tensor
+}
+
+TEST_CASE("the CPU peak counts physical cores: hyper-threads share one core's FMA pipes") {
+    // Two sockets of two cores, each core with two hyper-threads: 8 processors, 4 cores.
+    std::string ht;
+    for (int p = 0; p < 8; ++p)
+        ht += "processor\t: " + std::to_string(p) + "\nphysical id\t: " + std::to_string(p / 4) +
+              "\ncore id\t\t: " + std::to_string((p / 2) % 2) + "\nflags\t\t: fma\n\n";
+    std::istringstream a(ht);
+    CHECK(cpu::count_physical_cores(a) == 4);
+    // No topology fields (some ARM and virtual machines): every processor counts.
+    std::istringstream b("processor\t: 0\nBogoMIPS\t: 50\n\nprocessor\t: 1\nBogoMIPS\t: 50\n\nprocessor\t: 2\n");
+    CHECK(cpu::count_physical_cores(b) == 3);
+    std::istringstream c("");
+    CHECK(cpu::count_physical_cores(c) == 0);
+    // The backend's peak uses at most that many cores.
+    CHECK(cpu::peak_cores(1) == 1);
+    CHECK(cpu::peak_cores(4096) == cpu::physical_cores());
+    auto be = make_backend("cpu", 2 * cpu::physical_cores());
+    CHECK(be->peak_flops() == doctest::Approx(1e9 * cpu::physical_cores() * cpu::peak_gflops_per_core(cpu::active_isa())));
 }
 
 TEST_CASE("a profiled compute times every node once, in run order; an unprofiled one none") {

@@ -207,7 +207,8 @@ int bench_model(const std::vector<std::string>& args) {
                 backend->naive_bytes() / 1e9, peak_rss_gb());
     if (peak > 0)
         std::printf("nominal peak %.1f GFLOP/s (%s); the whole run reached %s of it\n", peak * 1e-9,
-                    on_cpu ? strfmt("%d threads x %.1f, %s %s at %.0f MHz", cpu::threads(), peak * 1e-9 / cpu::threads(),
+                    on_cpu ? strfmt("%d threads on %d physical cores x %.1f, %s %s at %.0f MHz", cpu::threads(),
+                                    cpu::peak_cores(cpu::threads()), peak * 1e-9 / cpu::peak_cores(cpu::threads()),
                                     cpu::isa_name(cpu::active_isa()), bf16_dot ? "bf16 dot" : "f32 FMA",
                                     cpu::nominal_mhz()).c_str()
                            : "SMs x clock x the datasheet rate per SM",

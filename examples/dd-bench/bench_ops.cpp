@@ -121,9 +121,9 @@ int bench_ops(const std::vector<std::string>& args) {
         }
     }
     const cpu::Isa isa = cpu::active_isa();
-    std::printf("dd-bench ops: isa %s, %.0f MHz nominal, est. f32 peak %.1f GFLOP/s per core%s%s\n", cpu::isa_name(isa),
-                cpu::nominal_mhz(), cpu::peak_gflops_per_core(isa), full ? "" : " (reduced shapes; --full for the real ones)",
-                g_cpu_time ? ", timed by process CPU time" : "");
+    std::printf("dd-bench ops: isa %s, %.0f MHz nominal, est. f32 peak %.1f GFLOP/s per core, %d physical cores%s%s\n",
+                cpu::isa_name(isa), cpu::nominal_mhz(), cpu::peak_gflops_per_core(isa), cpu::physical_cores(),
+                full ? "" : " (reduced shapes; --full for the real ones)", g_cpu_time ? ", timed by process CPU time" : "");
     // The int8 rows run this micro-kernel (avx512-vnni where the CPU has VNNI; DD_VNNI=0 or
     // --isa avx2 select the others).
     std::printf("int8 kernel: %s%s\n", cpu::int8_kernel_name(),
@@ -254,7 +254,8 @@ int bench_ops(const std::vector<std::string>& args) {
     for (const Row& r : rows) {
         const double gfs = r.gflop / r.seconds;
         std::printf("| %s | %s | %s | %s | %d | %.2f | %.1f | %.0f%% |\n", r.kernel.c_str(), r.shape.c_str(), r.type.c_str(),
-                    r.path.c_str(), r.threads, r.seconds * 1e3, gfs, peak > 0 ? 100.0 * gfs / (peak * r.threads) : 0.0);
+                    r.path.c_str(), r.threads, r.seconds * 1e3, gfs,
+                    peak > 0 ? 100.0 * gfs / (peak * cpu::peak_cores(r.threads)) : 0.0);
     }
     return 0;
 }

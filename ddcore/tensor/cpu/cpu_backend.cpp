@@ -31,7 +31,7 @@ CpuBackend::CpuBackend(int threads, MatmulPrecision precision) : threads_(thread
 }
 
 double CpuBackend::peak_flops() const {
-    const int n = threads_ > 0 ? threads_ : threads();
+    const int n = peak_cores(threads_ > 0 ? threads_ : threads());
     // vdpbf16ps does twice the multiply-adds of an f32 FMA per instruction.
     const double per_core = peak_gflops_per_core(active_isa()) *
                             (precision_ == MatmulPrecision::BF16 && bf16_dot_active() ? 2 : 1);

@@ -4,10 +4,14 @@
 #include <cpuid.h>
 #endif
 
+#include <algorithm>
 #include <cstdlib>
 #include <cstring>
 #include <fstream>
+#include <istream>
+#include <set>
 #include <string>
+#include <utility>
 
 #include "../error.h"
 #include "kernels.h"
@@ -129,6 +133,40 @@ double nominal_mhz() {
         if (line.rfind("cpu MHz", 0) == 0) return std::atof(line.substr(line.find(':') + 1).c_str());
     return 0;
 }
+
+int count_physical_cores(std::istream& cpuinfo) {
+    std::set<std::pair<long, long>> cores;  // (physical id, core id)
+    long package = -1, core = -1;
+    int processors = 0;
+    auto field = [](const std::string& line) { return std::atol(line.substr(line.find(':') + 1).c_str()); };
+    auto close_block = [&] {
+        if (core >= 0) cores.insert({package, core});
+        package = core = -1;
+    };
+    for (std::string line; std::getline(cpuinfo, line);) {
+        if (line.rfind("processor", 0) == 0) {
+            close_block();
+            ++processors;
+        } else if (line.rfind("physical id", 0) == 0) {
+            package = field(line);
+        } else if (line.rfind("core id", 0) == 0) {
+            core = field(line);
+        }
+    }
+    close_block();
+    return cores.empty() ? processors : int(cores.size());
+}
+
+int physical_cores() {
+    static const int n = [] {
+        std::ifstream f("/proc/cpuinfo");
+        const int c = f ? count_physical_cores(f) : 0;
+        return c > 0 ? c : omp_get_num_procs();
+    }();
+    return n;
+}
+
+int peak_cores(int threads) { return std::max(1, std::min(threads, physical_cores())); }
 
 double peak_gflops_per_core(Isa isa) {
     const double lanes = isa == Isa::Avx512 ? 16 : isa == Isa::Avx2 ? 8 : isa == Isa::Neon ? 4 : 1;

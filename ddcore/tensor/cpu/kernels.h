@@ -4,6 +4,7 @@
 // over the thread count set by set_threads().
 #pragma once
 #include <cstdint>
+#include <iosfwd>
 
 #include "../dtype.h"
 
@@ -43,6 +44,13 @@ int threads();
 // move the real figure.
 double nominal_mhz();
 double peak_gflops_per_core(Isa isa);
+// Cores whose FMA pipes `threads` threads can use: two hyper-threads of one core share its
+// pipes, so a 16-vCPU machine of 8 cores peaks at 8 cores' rate. physical_cores() counts the
+// distinct (physical id, core id) pairs of /proc/cpuinfo (every processor when it has none);
+// count_physical_cores parses such a text.
+int count_physical_cores(std::istream& cpuinfo);
+int physical_cores();
+int peak_cores(int threads);
 
 // ---- activations (contiguous float arrays; y may equal x) -----------------------------------
 // Same values as dd::UnaryOp. The SIMD paths use fast exp / erf approximations (error below
