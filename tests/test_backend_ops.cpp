@@ -168,6 +168,15 @@ TEST_CASE("cuda backend: concat along every dimension, strided operand") {
         Tensor* b = slice(bfull, 0, 1, nb[0] + 1);
         check(c, {concat(a, b, dim)}, 0, "concat dim " + std::to_string(dim));
     }
+    // Rows longer than a warp (the kernel's lanes stride along dim 0) and a permuted a.
+    for (int dim = 0; dim < 4; ++dim) {
+        Case c;
+        int64_t na[4] = {70, 3, 2, 2}, nb[4] = {70, 3, 2, 2};
+        nb[dim] = dim == 0 ? 45 : 1;
+        Tensor* a = permute(c.input(na[1], na[0], na[2], na[3]), 1, 0, 2, 3);
+        Tensor* b = c.input(nb[0], nb[1], nb[2], nb[3]);
+        check(c, {concat(a, b, dim), concat(b, a, dim)}, 0, "long-row concat dim " + std::to_string(dim));
+    }
 }
 
 TEST_CASE("cuda backend: unary, affine, swiglu on strided inputs") {
@@ -204,7 +213,7 @@ TEST_CASE("cuda backend: binary ops with broadcasting") {
 
 TEST_CASE("cuda backend: layer_norm") {
     if (!have_device()) return;
-    for (int64_t n : {13, 64, 1536}) {
+    for (int64_t n : {13, 64, 100, 1024, 1536, 2000}) {  // every register-row width, and the loop
         Case c;
         Tensor* x = c.input(n, 7, 3, 1, -2, 3);
         Tensor* rows = slice(c.input(n, 9, 2), 1, 1, 8);  // packed rows at a stride
@@ -389,6 +398,40 @@ TEST_CASE("cuda backend: a profiled compute times every node once, in run order"
     for (const NodeTime& t : times) CHECK(t.seconds > 0);
     dev->compute(c.g);
     CHECK(dev->node_times().empty());
+}
+
+TEST_CASE("cuda backend: GEMM epilogues: bias, activations, LayerScale and residual fused into one pass") {
+    if (!have_device()) return;
+    for (const char* be : {"cuda", "cuda:bf16"}) {
+        const double tol = std::string(be) == "cuda" ? 1e-5 : 2e-2;
+        Case c;
+        // ViT block tail: residual + gamma · gelu(x Wᵀ + b) (a row partner, then a full one).
+        Tensor* x = c.input(96, 50);
+        Tensor* res = c.input(64, 50);
+        Tensor* gamma = c.input(64);
+        Tensor* act = unary(linear(x, c.weight(DType::F16, 96, 64), c.bias(64)), UnaryOp::Gelu);
+        Tensor* scaled = mul(act, gamma);
+        Tensor* vit = add(res, scaled);
+        // DPT residual unit: relu(conv + b) + skip, and a conv output times a row of W values.
+        Tensor* img = c.input(20, 12, 32, 2);
+        Tensor* relu_cv = relu(conv2d(img, c.weight(DType::F32, 3, 3, 32, 16), c.bias(16), 1, 1));
+        Tensor* rcu = add(relu_cv, c.input(20, 12, 16, 2));
+        Tensor* row = mul(conv2d(img, c.weight(DType::F32, 1, 1, 32, 8), nullptr, 1, 0), c.input(20));
+        // An output ends a chain: the activation (an output itself) is fused, the add reading it is not.
+        Tensor* kept = unary(linear(x, c.weight(DType::F32, 96, 24), c.bias(24)), UnaryOp::Silu);
+        Tensor* after = add(kept, c.input(24, 50));
+        check(c, {vit, rcu, row, kept, after}, tol, std::string("fused epilogues on ") + be, be);
+        // Fused nodes run inside their producer: a profiled compute lists none of them.
+        ComputeOptions opt;
+        opt.profile = true;
+        Backend* dev = device(be);
+        dev->compute(c.g, opt);
+        std::vector<const Tensor*> timed;
+        for (const NodeTime& t : dev->node_times()) timed.push_back(t.node);
+        for (const Tensor* t : {act, scaled, vit, relu_cv, rcu, row, kept})
+            CHECK_MESSAGE(std::find(timed.begin(), timed.end(), t) == timed.end(), t->shape_str() << " was launched");
+        CHECK(std::find(timed.begin(), timed.end(), after) != timed.end());
+    }
 }
 
 TEST_CASE("cuda backend: resize bilinear (both conventions) and bicubic scale") {

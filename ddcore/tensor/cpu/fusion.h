@@ -1,20 +1,13 @@
-// Graph-level fusion for the CPU backend: a Linear or Conv2d node followed by a chain of
-// elementwise nodes (activation, residual add, LayerScale multiply) that nothing else reads
-// runs as one GEMM whose epilogue applies the chain tile by tile (kernels.h, Epilogue). The
-// chain's nodes are not run; they share the producer's storage (plan_memory's storage_of).
-// The graph itself is not changed.
+// The CPU backend's use of graph-level fusion (../fusion.h): a Linear or Conv2d whose weights
+// the f32 GEMM reads (F32, F16, BF16; block-quantized ones may take the int8 kernels, which have
+// no epilogue) runs its chain tile by tile, after each tile's last k block (kernels.h, Epilogue).
 #pragma once
 #include <vector>
 
-#include "../tensor.h"
+#include "../fusion.h"
 #include "kernels.h"
 
 namespace dd::cpu {
-
-struct Fusions {
-    std::vector<Tensor*> storage_of;           // by id: the producer a fused node is computed into
-    std::vector<std::vector<Tensor*>> chain;   // by id of a producer: its fused nodes, in order
-};
 
 // order: the schedule (each node after its sources).
 Fusions find_fusions(const std::vector<Tensor*>& order, size_t n_tensors);

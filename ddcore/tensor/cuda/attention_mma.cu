@@ -1,6 +1,7 @@
 // Flash attention on the tensor cores (mma.sync m16n8k16, 16-bit operands, F32 accumulation),
-// the FlashAttention-2 scheme, head size 64: a block of 4 warps owns 64 queries of one (head,
-// batch), each warp 16 of them with q in registers; scores stay in registers, the online
+// the FlashAttention-2 scheme, head size 64: a block of 8 warps owns 128 queries of one (head,
+// batch), each warp 16 of them with q in registers (128 queries share each key tile: half the
+// L2 traffic per FLOP of 64); scores stay in registers, the online
 // softmax runs in base 2, and the probabilities feed the second product straight from the score
 // accumulators (their layout is the A-operand layout). Two ways to stage the 64-key tiles:
 //   packed (the default): keys and values are first rounded to 16-bit rows of 128 bytes
@@ -22,7 +23,10 @@
 namespace dd::cuda {
 namespace {
 
-constexpr int kWarps = 4, kThreads = 32 * kWarps, kTileQ = 16 * kWarps, kTileK = 64;
+constexpr int kWarps = 8, kThreads = 32 * kWarps, kTileQ = 16 * kWarps, kTileK = 64;
+// Two blocks per SM (16 warps) caps the registers at 128 a thread; unbounded, ptxas took 134
+// and one block fit.
+constexpr int kBlocksPerSM = 2;
 constexpr int kD = 64, kKS = kD / 16, kNO = kD / 8, kNS = kTileK / 8;  // k-steps of q kᵀ, n-tiles of o and s
 
 template <class T>
@@ -91,7 +95,8 @@ __device__ __forceinline__ void load_q(const AttnArgs& a, int b, int h, int64_t 
 }
 
 // s = q kᵀ for the tile's 64 keys, K row-major in shared memory at pitch P (a 32-bit load per
-// B fragment register).
+// B fragment register; ldmatrix.x4 would need a quarter of the loads, but ptxas then spills
+// under the 128-register cap).
 template <class T, int P>
 __device__ __forceinline__ void scores(const WarpState& w, const T* K, int gq, int tq, float s[kNS][4]) {
 #pragma unroll
@@ -105,6 +110,15 @@ __device__ __forceinline__ void scores(const WarpState& w, const T* K, int gq, i
             Operand<T>::mma(s[n], w.qa[ks], b0, b1);
         }
     }
+}
+
+// 2^x on the special-function unit, subnormal results flushed to zero: the arguments are
+// score - running maximum <= 0, and a probability under 2^-126 adds nothing to an F32 sum.
+// (exp2f without -ftz adds a range fix-up around the same instruction.)
+__device__ __forceinline__ float exp2_ftz(float x) {
+    float y;
+    asm("ex2.approx.ftz.f32 %0, %1;" : "=f"(y) : "f"(x));
+    return y;
 }
 
 // Online softmax over one tile: keys from `left` on do not exist; s becomes the probabilities,
@@ -128,7 +142,7 @@ __device__ __forceinline__ void softmax_tile(WarpState& w, float s[kNS][4], int6
         mx0 = fmaxf(mx0, __shfl_xor_sync(0xffffffffu, mx0, off));
         mx1 = fmaxf(mx1, __shfl_xor_sync(0xffffffffu, mx1, off));
     }
-    const float c0 = exp2f(w.m0 - mx0), c1 = exp2f(w.m1 - mx1);  // 0 on the first tile
+    const float c0 = exp2_ftz(w.m0 - mx0), c1 = exp2_ftz(w.m1 - mx1);  // 0 on the first tile
     w.m0 = mx0;
     w.m1 = mx1;
     w.l0 *= c0;
@@ -142,10 +156,10 @@ __device__ __forceinline__ void softmax_tile(WarpState& w, float s[kNS][4], int6
     }
 #pragma unroll
     for (int n = 0; n < kNS; ++n) {
-        s[n][0] = exp2f(s[n][0] - mx0);
-        s[n][1] = exp2f(s[n][1] - mx0);
-        s[n][2] = exp2f(s[n][2] - mx1);
-        s[n][3] = exp2f(s[n][3] - mx1);
+        s[n][0] = exp2_ftz(s[n][0] - mx0);
+        s[n][1] = exp2_ftz(s[n][1] - mx0);
+        s[n][2] = exp2_ftz(s[n][2] - mx1);
+        s[n][3] = exp2_ftz(s[n][3] - mx1);
         w.l0 += s[n][0] + s[n][1];  // this lane's share; the quad is summed at the end
         w.l1 += s[n][2] + s[n][3];
     }
@@ -181,7 +195,7 @@ __device__ __forceinline__ void store_out(const AttnArgs& a, int b, int h, int64
 // ---- staging in place: F32 rows loaded, rounded and stored by every thread ----
 
 template <class T>
-__global__ void __launch_bounds__(kThreads) k_flash_mma(AttnArgs a) {
+__global__ void __launch_bounds__(kThreads, kBlocksPerSM) k_flash_mma(AttnArgs a) {
     constexpr int KP = kD + 8;      // K row pitch (elements): fragment loads hit 32 distinct banks
     constexpr int VP = kTileK + 8;  // V^T row pitch
     __shared__ __align__(16) T sK[kTileK * KP];
@@ -277,7 +291,7 @@ __device__ __forceinline__ void ldmatrix_x4_trans(uint32_t r[4], const void* sme
 // a.k / a.v point at 16-bit rows of 64 values (k_pack_heads). K and V tiles are row-major in
 // shared memory; V's B fragments come from ldmatrix.trans.
 template <class T>
-__global__ void __launch_bounds__(kThreads) k_flash_mma_packed(AttnArgs a) {
+__global__ void __launch_bounds__(kThreads, kBlocksPerSM) k_flash_mma_packed(AttnArgs a) {
     constexpr int P = kD + 8;  // row pitch (elements): 144 bytes, conflict-free fragment loads
     __shared__ __align__(16) T sK[2][kTileK * P];
     __shared__ __align__(16) T sV[2][kTileK * P];

@@ -91,7 +91,7 @@ __global__ void k_scatter_kxk(const float* y, const float* bias, I w, I h, I cou
 
 } // namespace
 
-void run_conv2d(Ctx& c, const Tensor* t) {
+void run_conv2d(Ctx& c, const Tensor* t, const std::vector<Tensor*>* chain) {
     const Tensor* x = t->src[0];
     const Tensor* w = t->src[1];
     const Tensor* b = t->src[2];
@@ -146,7 +146,7 @@ void run_conv2d(Ctx& c, const Tensor* t) {
                      out + n * cout * g.P + oy0 * g.ow, int(g.P), 0, 1);
             }
     }
-    if (b) add_bias(c.stream, out, c.f32(b), imgs, cout, g.P);
+    run_epilogue(c, t, chain, b ? c.f32(b) : nullptr, true, cout, g.P);
 }
 
 void run_conv_transpose2d(Ctx& c, const Tensor* t) {

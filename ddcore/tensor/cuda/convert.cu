@@ -119,11 +119,6 @@ __global__ void k_convert_rows(const float* x, int64_t ld, int64_t rows, int64_t
     }
 }
 
-__global__ void k_add_bias(float* y, const float* bias, int64_t total, int64_t n, int64_t inner) {
-    for (int64_t i = blockIdx.x * int64_t(blockDim.x) + threadIdx.x; i < total; i += int64_t(gridDim.x) * blockDim.x)
-        y[i] += bias[(i / inner) % n];
-}
-
 unsigned grid_capped(int64_t n) {
     const unsigned g = grid_for(n, 256);
     return g > 65536u * 8 ? 65536u * 8 : g;
@@ -218,12 +213,6 @@ void convert_rows(cudaStream_t s, const float* x, int64_t ld, int64_t rows, int6
     case GemmType::BF16: k_convert_rows<<<grid, 256, 0, s>>>(x, ld, rows, k, static_cast<__nv_bfloat16*>(dst)); break;
     case GemmType::F16: k_convert_rows<<<grid, 256, 0, s>>>(x, ld, rows, k, static_cast<__half*>(dst)); break;
     }
-    DD_CUDA_LAUNCHED();
-}
-
-void add_bias(cudaStream_t s, float* y, const float* bias, int64_t outer, int64_t n, int64_t inner) {
-    const int64_t total = outer * n * inner;
-    k_add_bias<<<grid_capped(total), 256, 0, s>>>(y, bias, total, n, inner);
     DD_CUDA_LAUNCHED();
 }
 

@@ -16,24 +16,35 @@ __global__ void k_copy(DevT x, float* y) {
     }
 }
 
-// y = a ++ b along dimension dim; y's shape is a's with ne[dim] = a.ne[dim] + b.ne[dim].
-// The coordinates stay in registers: indexing a local array by the run-time dim put it in
-// local memory (a 176-byte stack frame per thread).
-template <class I>
-__global__ void k_concat(DevT a, DevT b, int dim, int64_t split, DevT y) {  // split = a.ne[dim]
-    const I n = I(y.ne[0] * y.ne[1] * y.ne[2] * y.ne[3]);
-    for (I i = blockIdx.x * I(blockDim.x) + threadIdx.x; i < n; i += I(gridDim.x) * blockDim.x) {
-        int64_t i0, i1, i2, i3;
-        unravel(i, y.ne, i0, i1, i2, i3);
-        const int64_t along = dim == 0 ? i0 : dim == 1 ? i1 : dim == 2 ? i2 : i3;
+// y = a ++ b along dimension dim; y's shape is a's with ne[dim] = a.ne[dim] + b.ne[dim]. One
+// warp per row (i1, i2, i3) of y: the row's coordinates and source come from one division
+// chain per row, and its lanes copy along dim 0 (split into a's and b's parts when dim is 0).
+// Splitting a flat index per element cost three divisions and four 64-bit products each.
+__global__ void k_concat_rows(DevT a, DevT b, int dim, int64_t split, DevT y, uint32_t rows) {
+    const uint32_t n1 = uint32_t(y.ne[1]), n2 = uint32_t(y.ne[2]), lane = threadIdx.x % 32;
+    const int64_t n0 = y.ne[0];
+    const uint32_t warps = gridDim.x * (blockDim.x / 32);
+    for (uint32_t r = blockIdx.x * (blockDim.x / 32) + threadIdx.x / 32; r < rows; r += warps) {
+        const uint32_t q = r / n1;
+        int64_t c[4] = {0, r - q * n1, q % n2, q / n2};  // constant indices only: stays in registers
+        float* dst = reinterpret_cast<float*>(y.p) + int64_t(r) * n0;
+        if (dim == 0) {
+            const char* pa = a.p + c[1] * a.nb[1] + c[2] * a.nb[2] + c[3] * a.nb[3];
+            const char* pb = b.p + c[1] * b.nb[1] + c[2] * b.nb[2] + c[3] * b.nb[3];
+            for (int64_t i = lane; i < n0; i += 32)
+                dst[i] = i < split ? *reinterpret_cast<const float*>(pa + i * a.nb[0])
+                                   : *reinterpret_cast<const float*>(pb + (i - split) * b.nb[0]);
+            continue;
+        }
+        const int64_t along = dim == 1 ? c[1] : dim == 2 ? c[2] : c[3];
         const bool from_a = along < split;
-        // Field by field: binding a reference to a or b would take a parameter's address.
         const int64_t back = from_a ? 0 : split;  // b's coordinate along dim starts at 0
-        const int64_t off = (i0 - (dim == 0 ? back : 0)) * (from_a ? a.nb[0] : b.nb[0]) +
-                            (i1 - (dim == 1 ? back : 0)) * (from_a ? a.nb[1] : b.nb[1]) +
-                            (i2 - (dim == 2 ? back : 0)) * (from_a ? a.nb[2] : b.nb[2]) +
-                            (i3 - (dim == 3 ? back : 0)) * (from_a ? a.nb[3] : b.nb[3]);
-        reinterpret_cast<float*>(y.p)[i] = *reinterpret_cast<const float*>((from_a ? a.p : b.p) + off);
+        // Field by field: binding a reference to a or b would take a parameter's address.
+        const char* p = (from_a ? a.p : b.p) + (c[1] - (dim == 1 ? back : 0)) * (from_a ? a.nb[1] : b.nb[1]) +
+                        (c[2] - (dim == 2 ? back : 0)) * (from_a ? a.nb[2] : b.nb[2]) +
+                        (c[3] - (dim == 3 ? back : 0)) * (from_a ? a.nb[3] : b.nb[3]);
+        const int64_t nb0 = from_a ? a.nb[0] : b.nb[0];
+        for (int64_t i = lane; i < n0; i += 32) dst[i] = *reinterpret_cast<const float*>(p + i * nb0);
     }
 }
 
@@ -52,11 +63,14 @@ void run_cont(Ctx& c, const Tensor* t) { copy_strided(c.stream, c.dev(t->src[0])
 
 void run_concat(Ctx& c, const Tensor* t) {
     const int dim = int(t->ip[0]);
-    const int64_t split = t->src[0]->ne[dim];
-    if (fits_u32(t->nelements()))
-        k_concat<uint32_t><<<grid_of(t->nelements()), 256, 0, c.stream>>>(c.dev(t->src[0]), c.dev(t->src[1]), dim, split, c.dev(t));
-    else
-        k_concat<int64_t><<<grid_of(t->nelements()), 256, 0, c.stream>>>(c.dev(t->src[0]), c.dev(t->src[1]), dim, split, c.dev(t));
+    const int64_t rows = t->nrows();
+    if (!fits_u32(rows))
+        fail_as(ErrorKind::Backend, "CUDA concat '%s': %lld rows exceed the kernel's 2^31", t->name.c_str(),
+                (long long)rows);
+    constexpr int kBlock = 256, kRowsPerBlock = kBlock / 32;
+    const unsigned grid = std::min<unsigned>(grid_for(rows, kRowsPerBlock), 65536u * 8);
+    k_concat_rows<<<grid, kBlock, 0, c.stream>>>(c.dev(t->src[0]), c.dev(t->src[1]), dim, t->src[0]->ne[dim], c.dev(t),
+                                                 uint32_t(rows));
     DD_CUDA_LAUNCHED();
 }
 

@@ -9,6 +9,7 @@
 
 #include "../cpu/node_ops.h"
 #include "../fnv1a.h"
+#include "../fusion.h"
 #include "../planner.h"
 #include "common.cuh"
 #include "ops.cuh"
@@ -110,6 +111,7 @@ struct CudaBackend::Impl {
     bool graphs_enabled = true;  // see CudaBackend::set_graphs
     int64_t replays = 0;         // computes that replayed a captured graph (tests read it)
     double peak_flops = 0;       // nominal, for the precision (see peak_of)
+    Fusions fused;               // this compute's GEMM epilogue chains (../fusion.h)
 
     ~Impl() {
         if (stream) cudaStreamSynchronize(stream);
@@ -342,13 +344,15 @@ size_t CudaBackend::device_bytes_in_use() const {
 }
 
 void CudaBackend::Impl::run(const Tensor* t, Ctx& c) {
+    if (fused.storage_of[size_t(t->id)]) return;  // computed in its producer's epilogue
+    const std::vector<Tensor*>* chain = &fused.chain[size_t(t->id)];
     switch (t->op) {
     case Op::Leaf:
     case Op::View: return;
     case Op::Cont: return run_cont(c, t);
     case Op::Concat: return run_concat(c, t);
-    case Op::Linear: return run_linear(c, t);
-    case Op::Conv2d: return run_conv2d(c, t);
+    case Op::Linear: return run_linear(c, t, chain);
+    case Op::Conv2d: return run_conv2d(c, t, chain);
     case Op::ConvT2d: return run_conv_transpose2d(c, t);
     case Op::Attention: return run_attention(c, t);
     case Op::LayerNorm: return run_layer_norm(c, t);
@@ -366,7 +370,8 @@ void CudaBackend::compute(Graph& g, const ComputeOptions& opt) {
     Impl& m = *impl_;
     DD_CUDA_CHECK(cudaSetDevice(m.device));
     DD_CUDA_CHECK(cudaStreamSynchronize(m.stream));  // a cancelled run may still be queued
-    const MemoryPlan plan = plan_memory(g);
+    m.fused = find_fusions(g.schedule(), g.size(), cuda_fusable, cuda_max_fused());
+    const MemoryPlan plan = plan_memory(g, m.fused.storage_of);
     arena_bytes_ = plan.arena_bytes;
     naive_bytes_ = plan.naive_bytes;
     m.graph = &g;
@@ -468,6 +473,7 @@ void CudaBackend::compute(Graph& g, const ComputeOptions& opt) {
         std::vector<int> slot(int(Op::Resize) + 1, -1);
         for (int i = 0; i < total; ++i) {
             const Tensor* t = plan.order[size_t(i)];
+            if (m.fused.storage_of[size_t(t->id)]) continue;  // its time is its producer's
             float ms = 0;
             DD_CUDA_CHECK(cudaEventElapsedTime(&ms, m.events[size_t(i)], m.events[size_t(i) + 1]));
             const double sec = double(ms) * 1e-3;

@@ -105,7 +105,7 @@ bool gemm_bias_lt(Ctx& c, GemmType g, int m, int n, int k, const void* A, const 
     return true;
 }
 
-void run_linear(Ctx& c, const Tensor* t) {
+void run_linear(Ctx& c, const Tensor* t, const std::vector<Tensor*>* chain) {
     const Tensor* x = t->src[0];
     const Tensor* w = t->src[1];
     const Tensor* b = t->src[2];
@@ -128,9 +128,12 @@ void run_linear(Ctx& c, const Tensor* t) {
         ldx = K;
     }
     // 16-bit operands: cuBLASLt adds the bias in the GEMM's epilogue (one pass over y saved).
-    if (b && g != GemmType::F32 && c.lt && gemm_bias_lt(c, g, int(N), int(M), int(K), W, X, y, c.f32(b))) return;
+    if (b && g != GemmType::F32 && c.lt && gemm_bias_lt(c, g, int(N), int(M), int(K), W, X, y, c.f32(b))) {
+        run_epilogue(c, t, chain, nullptr, false, 0, N);
+        return;
+    }
     gemm(c, g, true, false, int(N), int(M), int(K), W, int(K), 0, X, int(ldx), 0, y, int(N), 0, 1);
-    if (b) add_bias(c.stream, y, c.f32(b), M, N, 1);
+    run_epilogue(c, t, chain, b ? c.f32(b) : nullptr, false, N, N);
 }
 
 } // namespace dd::cuda

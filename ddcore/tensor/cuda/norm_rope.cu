@@ -10,32 +10,77 @@ namespace {
 
 constexpr int kRowsPerBlock = 8;  // warps per block, one row each
 
-__global__ void k_layer_norm(DevT x, const float* w, const float* b, float eps, int64_t rows, float* y) {
-    const int64_t r = int64_t(blockIdx.x) * kRowsPerBlock + threadIdx.x / 32;
-    const int lane = threadIdx.x % 32;
-    if (r >= rows) return;
-    const int64_t n = x.ne[0];
-    const int64_t i1 = r % x.ne[1], i2 = (r / x.ne[1]) % x.ne[2], i3 = r / (x.ne[1] * x.ne[2]);
-    const float* s = reinterpret_cast<const float*>(x.p + i1 * x.nb[1] + i2 * x.nb[2] + i3 * x.nb[3]);
+// One row's statistics and output: v holds this lane's elements lane, lane + 32, ... (those
+// at or past n are 0 and never read), summed in that order in double like the reference.
+template <int VPL>
+__device__ __forceinline__ void layer_norm_row(const float (&v)[VPL], int n, int lane, const float* w, const float* b,
+                                               float eps, float* d) {
     double sum = 0;
-    for (int64_t i = lane; i < n; i += 32) sum += s[i];
+#pragma unroll
+    for (int j = 0; j < VPL; ++j)
+        if (lane + 32 * j < n) sum += v[j];
     for (int off = 16; off; off >>= 1) sum += __shfl_xor_sync(0xffffffffu, sum, off);
     const double mean = sum / double(n);
     double var = 0;
-    for (int64_t i = lane; i < n; i += 32) {
-        const double d = double(s[i]) - mean;
-        var += d * d;
-    }
+#pragma unroll
+    for (int j = 0; j < VPL; ++j)
+        if (lane + 32 * j < n) {
+            const double dv = double(v[j]) - mean;
+            var += dv * dv;
+        }
     for (int off = 16; off; off >>= 1) var += __shfl_xor_sync(0xffffffffu, var, off);
     var /= double(n);
     const float inv = float(1.0 / sqrt(var + double(eps)));
     const float mf = float(mean);
-    float* d = y + r * n;
-    for (int64_t i = lane; i < n; i += 32) {
-        float v = __fmul_rn(__fsub_rn(s[i], mf), inv);
-        if (w) v = __fmul_rn(v, w[i]);
-        if (b) v = __fadd_rn(v, b[i]);
-        d[i] = v;
+#pragma unroll
+    for (int j = 0; j < VPL; ++j) {
+        const int i = lane + 32 * j;
+        if (i >= n) break;
+        float o = __fmul_rn(__fsub_rn(v[j], mf), inv);
+        if (w) o = __fmul_rn(o, w[i]);
+        if (b) o = __fadd_rn(o, b[i]);
+        d[i] = o;
+    }
+}
+
+// Rows of up to 32·VPL elements: the row is read once, into registers, and every load is in
+// flight before the first sum (the row-at-a-time loop read it three times, each pass waiting on
+// the one before). VPL 0: any length, the row read in each pass.
+template <int VPL>
+__global__ void k_layer_norm(DevT x, const float* w, const float* b, float eps, int64_t rows, float* y) {
+    const int64_t r = int64_t(blockIdx.x) * kRowsPerBlock + threadIdx.x / 32;
+    const int lane = threadIdx.x % 32;
+    if (r >= rows) return;
+    const int64_t i1 = r % x.ne[1], i2 = (r / x.ne[1]) % x.ne[2], i3 = r / (x.ne[1] * x.ne[2]);
+    const float* s = reinterpret_cast<const float*>(x.p + i1 * x.nb[1] + i2 * x.nb[2] + i3 * x.nb[3]);
+    float* d = y + r * x.ne[0];
+    if constexpr (VPL > 0) {
+        const int n = int(x.ne[0]);
+        float v[VPL];
+#pragma unroll
+        for (int j = 0; j < VPL; ++j) v[j] = lane + 32 * j < n ? s[lane + 32 * j] : 0.0f;
+        layer_norm_row(v, n, lane, w, b, eps, d);
+    } else {
+        const int64_t n = x.ne[0];
+        double sum = 0;
+        for (int64_t i = lane; i < n; i += 32) sum += s[i];
+        for (int off = 16; off; off >>= 1) sum += __shfl_xor_sync(0xffffffffu, sum, off);
+        const double mean = sum / double(n);
+        double var = 0;
+        for (int64_t i = lane; i < n; i += 32) {
+            const double dv = double(s[i]) - mean;
+            var += dv * dv;
+        }
+        for (int off = 16; off; off >>= 1) var += __shfl_xor_sync(0xffffffffu, var, off);
+        var /= double(n);
+        const float inv = float(1.0 / sqrt(var + double(eps)));
+        const float mf = float(mean);
+        for (int64_t i = lane; i < n; i += 32) {
+            float o = __fmul_rn(__fsub_rn(s[i], mf), inv);
+            if (w) o = __fmul_rn(o, w[i]);
+            if (b) o = __fadd_rn(o, b[i]);
+            d[i] = o;
+        }
     }
 }
 
@@ -61,11 +106,20 @@ __global__ void k_rope2d(DevT x, const float* freq, const int32_t* pos, float* y
 
 void run_layer_norm(Ctx& c, const Tensor* t) {
     const Tensor* x = t->src[0];
-    const int64_t rows = t->nrows();
+    const int64_t rows = t->nrows(), n = x->ne[0];
     const unsigned grid = unsigned((rows + kRowsPerBlock - 1) / kRowsPerBlock);
-    k_layer_norm<<<grid, 32 * kRowsPerBlock, 0, c.stream>>>(c.dev(x), t->src[1] ? c.f32(t->src[1]) : nullptr,
-                                                            t->src[2] ? c.f32(t->src[2]) : nullptr, t->fp[0], rows,
-                                                            c.f32(t));
+    const float* w = t->src[1] ? c.f32(t->src[1]) : nullptr;
+    const float* b = t->src[2] ? c.f32(t->src[2]) : nullptr;
+    const DevT xd = c.dev(x);
+    auto launch = [&](auto kernel) { kernel<<<grid, 32 * kRowsPerBlock, 0, c.stream>>>(xd, w, b, t->fp[0], rows, c.f32(t)); };
+    // Registers per lane by row length: QK-norm rows of 64, ViT widths 1024 and 1536.
+    if (n <= 64) launch(k_layer_norm<2>);
+    else if (n <= 128) launch(k_layer_norm<4>);
+    else if (n <= 256) launch(k_layer_norm<8>);
+    else if (n <= 512) launch(k_layer_norm<16>);
+    else if (n <= 1024) launch(k_layer_norm<32>);
+    else if (n <= 1536) launch(k_layer_norm<48>);
+    else launch(k_layer_norm<0>);
     DD_CUDA_LAUNCHED();
 }
 

@@ -19,8 +19,9 @@ size_t blob_append(std::vector<unsigned char>& blob, const void* data, size_t by
 // ---- runners -------------------------------------------------------------------------------
 void run_cont(Ctx& c, const Tensor* t);
 void run_concat(Ctx& c, const Tensor* t);
-void run_linear(Ctx& c, const Tensor* t);
-void run_conv2d(Ctx& c, const Tensor* t);
+// chain: the nodes fused into t (null: none), applied in its epilogue.
+void run_linear(Ctx& c, const Tensor* t, const std::vector<Tensor*>* chain = nullptr);
+void run_conv2d(Ctx& c, const Tensor* t, const std::vector<Tensor*>* chain = nullptr);
 void run_conv_transpose2d(Ctx& c, const Tensor* t);
 void run_attention(Ctx& c, const Tensor* t);
 void run_layer_norm(Ctx& c, const Tensor* t);
@@ -57,8 +58,13 @@ const void* weight_operand(Ctx& c, const Tensor* w, int64_t rows, int64_t k, Gem
                            std::unique_ptr<Scratch>& keep);
 // rows x k floats at row stride ld (elements) -> packed rows x k of type g in dst.
 void convert_rows(cudaStream_t s, const float* x, int64_t ld, int64_t rows, int64_t k, GemmType g, void* dst);
-// y[r * n + j] += bias[j % n_bias_period...]: y holds `outer` blocks of (n x inner) values;
-// adds bias[j] to the inner run of row j (inner = 1: row-major matrix with a per-column bias).
-void add_bias(cudaStream_t s, float* y, const float* bias, int64_t outer, int64_t n, int64_t inner);
+// ---- GEMM epilogues (epilogue.cu) ---------------------------------------------------------
+// In one pass over GEMM node t's F32 output, seen as rows of row_len values: + bias (null: none;
+// per column j, or with bias_per_row per row r, bias[r % n_bias]), then the nodes of `chain`
+// (null or empty: none), fused into t by find_fusions with cuda_fusable.
+void run_epilogue(Ctx& c, const Tensor* t, const std::vector<Tensor*>* chain, const float* bias, bool bias_per_row,
+                  int64_t n_bias, int64_t row_len);
+bool cuda_fusable(const Tensor* t);  // Linear and Conv2d, any weight type
+int cuda_max_fused();
 
 } // namespace dd::cuda
