@@ -38,7 +38,11 @@ __global__ void k_epilogue(float* y, I rows, I row_len, const float* bias, bool 
             // __fadd_rn / __fmul_rn: never contracted into an FMA with the next step, so the
             // bits are those of the separate kernels.
             if (bias) v = __fadd_rn(v, bias_per_row ? rb : bias[j]);
-            for (int s = 0; s < ch.count; ++s) {
+            // Unrolled, so every step is read at a constant index: indexing the parameter by a
+            // run-time s copied the chain into a 104-byte local-memory frame per thread.
+#pragma unroll
+            for (int s = 0; s < kMaxSteps; ++s) {
+                if (s >= ch.count) break;
                 const Step& st = ch.step[s];
                 if (st.kind >= 0) {
                     v = apply_unary(st.kind, v, 0.0f, 0.0f);
