@@ -25,35 +25,46 @@ struct ConvGeom {
     int64_t cin, h, w, kh, kw, sh, sw, ph, pw, ow, K, P;
 };
 
+constexpr int kIm2colRows = 32;              // output rows per block
+constexpr int kIm2colLanes = 32, kIm2colWarps = 8;
+
 // col[img][k][p] for images [0, imgs) of x and the output rows [oy0, oy0 + rows), p counted
-// from the chunk's first pixel (pc = rows · ow per (img, k) row of col). One block covers a
-// run of output columns of one row for one (img, k): the kernel tap and channel come from the
-// block index, so a thread does no division of its own (splitting a flat index into
-// (p, k, img) took ~10 integer divisions per element). Grid: x = rows · column blocks,
-// y = k - k0, z = img.
+// from the chunk's first pixel (pc = rows · ow per (img, k) row of col). A block covers
+// kIm2colRows output rows of one (img, k): the kernel tap and channel come from the block index,
+// each warp takes every 8th of those rows and its lanes run along the row, so no thread divides
+// and reads and writes are coalesced. (One block per row run of at most 128 pixels made a
+// 3x3 256->256 conv at 144x80 over 4 images launch 1.5 M blocks of one element per thread:
+// block scheduling, not memory, bounded it, and the 4 x 6 clip's convolutions ran at 4 % of
+// the tensor cores' peak.) Grid: x = row blocks, y = k - k0, z = img.
 template <class T>
-__global__ void k_im2col(const float* x, ConvGeom g, int oy0, int xblocks, int64_t pc, int k0, T* col) {
+__global__ void __launch_bounds__(kIm2colLanes * kIm2colWarps)
+    k_im2col(const float* x, ConvGeom g, int oy0, int rows, int64_t pc, int k0, T* col) {
     const int k = k0 + int(blockIdx.y), img = int(blockIdx.z);
     const int taps = int(g.kh * g.kw);
     const int ci = k / taps, kk = k - ci * taps, ky = kk / int(g.kw), kx = kk - ky * int(g.kw);
-    const int r = int(blockIdx.x) / xblocks;
-    const int ox = (int(blockIdx.x) - r * xblocks) * int(blockDim.x) + int(threadIdx.x);
-    if (ox >= int(g.ow)) return;
-    const int oy = oy0 + r;
-    const int iy = oy * int(g.sh) + ky - int(g.ph), ix = ox * int(g.sw) + kx - int(g.pw);
-    float v = 0.0f;
-    if (unsigned(iy) < unsigned(g.h) && unsigned(ix) < unsigned(g.w))
-        v = x[((int64_t(img) * g.cin + ci) * g.h + iy) * g.w + ix];
-    col[(int64_t(img) * g.K + k) * pc + int64_t(r) * g.ow + ox] = cvt<T>(v);
+    const int ow = int(g.ow), w = int(g.w), sw = int(g.sw);
+    const float* plane = x + (int64_t(img) * g.cin + ci) * g.h * g.w;
+    T* dst = col + (int64_t(img) * g.K + k) * pc;
+    const int r_end = min(rows, int(blockIdx.x + 1) * kIm2colRows);
+    for (int r = int(blockIdx.x) * kIm2colRows + int(threadIdx.y); r < r_end; r += kIm2colWarps) {
+        const int iy = (oy0 + r) * int(g.sh) + ky - int(g.ph);
+        const bool row_in = unsigned(iy) < unsigned(g.h);
+        const float* src = plane + int64_t(row_in ? iy : 0) * w;
+        T* out = dst + int64_t(r) * ow;
+        for (int ox = int(threadIdx.x); ox < ow; ox += kIm2colLanes) {
+            const int ix = ox * sw + kx - int(g.pw);
+            out[ox] = cvt<T>(row_in && unsigned(ix) < unsigned(w) ? src[ix] : 0.0f);
+        }
+    }
 }
 
 template <class T>
 void launch_im2col(cudaStream_t s, const float* x, const ConvGeom& g, int64_t oy0, int64_t rows, int64_t imgs, T* col) {
-    const int block = g.ow <= 32 ? 32 : g.ow <= 64 ? 64 : 128;
-    const int64_t xblocks = (g.ow + block - 1) / block;
+    const dim3 block(kIm2colLanes, kIm2colWarps);
     for (int64_t k0 = 0; k0 < g.K; k0 += kMaxGridYZ) {  // grid y and z stop at 65535
-        const dim3 grid(unsigned(rows * xblocks), unsigned(std::min(kMaxGridYZ, g.K - k0)), unsigned(imgs));
-        k_im2col<T><<<grid, block, 0, s>>>(x, g, int(oy0), int(xblocks), rows * g.ow, int(k0), col);
+        const dim3 grid(unsigned((rows + kIm2colRows - 1) / kIm2colRows), unsigned(std::min(kMaxGridYZ, g.K - k0)),
+                        unsigned(imgs));
+        k_im2col<T><<<grid, block, 0, s>>>(x, g, int(oy0), int(rows), rows * g.ow, int(k0), col);
     }
 }
 
