@@ -516,7 +516,7 @@ TEST_CASE("planner: a ViT-like chain reuses memory and still computes the right 
     CHECK(peak >= size_t(4 * C * L * 4));  // at least the widest live tensor
 }
 
-TEST_CASE("the CPU peak counts physical cores: hyper-threads share one core's FMA pipes") {
+TEST_CASE("the CPU peak: measured clock, physical cores (hyper-threads share one core's FMA pipes)") {
     // Two sockets of two cores, each core with two hyper-threads: 8 processors, 4 cores.
     std::string ht;
     for (int p = 0; p < 8; ++p)
@@ -529,6 +529,12 @@ TEST_CASE("the CPU peak counts physical cores: hyper-threads share one core's FM
     CHECK(cpu::count_physical_cores(b) == 3);
     std::istringstream c("");
     CHECK(cpu::count_physical_cores(c) == 0);
+    // The clock is measured where the add-chain probe exists (a broken probe reads 0 or absurd).
+#if defined(__x86_64__) || defined(__aarch64__)
+    CHECK(cpu::measured_mhz() > 200);
+    CHECK(cpu::measured_mhz() < 8000);
+    CHECK(cpu::clock_mhz() == cpu::measured_mhz());
+#endif
     // The backend's peak uses at most that many cores.
     CHECK(cpu::peak_cores(1) == 1);
     CHECK(cpu::peak_cores(4096) == cpu::physical_cores());

@@ -169,7 +169,7 @@ int bench_model(const std::vector<std::string>& args) {
 
     std::printf("dd-bench model: %s, %d frame(s) x %d views at %dx%d, backend %s, %d threads, isa %s\n", path.c_str(),
                 clip.T, clip.V, clip.W, clip.H, backend->name().c_str(), cpu::threads(), cpu::isa_name(cpu::active_isa()));
-    // Rates as a share of the hardware's nominal peak (Backend::peak_flops; blank if unknown).
+    // Rates as a share of the hardware's estimated peak (Backend::peak_flops; blank if unknown).
     const double peak = backend->peak_flops();
     auto pct = [&](double flops, double s) {
         return peak > 0 && s > 0 && flops > 0 ? strfmt("%.0f%%", 100.0 * flops / s / peak) : std::string();
@@ -206,12 +206,12 @@ int bench_model(const std::vector<std::string>& args) {
                 wall, load_s, total_flops * 1e-9, total_flops * 1e-9 / wall, backend->peak_bytes() / 1e9,
                 backend->naive_bytes() / 1e9, peak_rss_gb());
     if (peak > 0)
-        std::printf("nominal peak %.1f GFLOP/s (%s); the whole run reached %s of it\n", peak * 1e-9,
+        std::printf("est. peak %.1f GFLOP/s (%s); the whole run reached %s of it\n", peak * 1e-9,
                     on_cpu ? strfmt("%d threads on %d physical cores x %.1f, %s %s at %.0f MHz", cpu::threads(),
                                     cpu::peak_cores(cpu::threads()), peak * 1e-9 / cpu::peak_cores(cpu::threads()),
                                     cpu::isa_name(cpu::active_isa()), bf16_dot ? "bf16 dot" : "f32 FMA",
-                                    cpu::nominal_mhz()).c_str()
-                           : "SMs x clock x the datasheet rate per SM",
+                                    cpu::clock_mhz()).c_str()
+                           : "nominal: SMs x clock x the datasheet rate per SM",
                     pct(total_flops, wall).c_str());
 #ifdef DD_WITH_CUDA
     if (auto* cb = dynamic_cast<cuda::CudaBackend*>(backend.get()))

@@ -121,8 +121,10 @@ int bench_ops(const std::vector<std::string>& args) {
         }
     }
     const cpu::Isa isa = cpu::active_isa();
-    std::printf("dd-bench ops: isa %s, %.0f MHz nominal, est. f32 peak %.1f GFLOP/s per core, %d physical cores%s%s\n",
-                cpu::isa_name(isa), cpu::nominal_mhz(), cpu::peak_gflops_per_core(isa), cpu::physical_cores(),
+    std::printf("dd-bench ops: isa %s, %.0f MHz nominal, %.0f MHz measured, est. f32 peak %.1f GFLOP/s per core, "
+                "%d physical cores%s%s\n",
+                cpu::isa_name(isa), cpu::nominal_mhz(), cpu::measured_mhz(), cpu::peak_gflops_per_core(isa),
+                cpu::physical_cores(),
                 full ? "" : " (reduced shapes; --full for the real ones)", g_cpu_time ? ", timed by process CPU time" : "");
     // The int8 rows run this micro-kernel (avx512-vnni where the CPU has VNNI; DD_VNNI=0 or
     // --isa avx2 select the others).

@@ -5,6 +5,8 @@
 #endif
 
 #include <algorithm>
+#include <chrono>
+#include <cstdint>
 #include <cstdlib>
 #include <cstring>
 #include <fstream>
@@ -134,6 +136,60 @@ double nominal_mhz() {
     return 0;
 }
 
+namespace {
+
+// A chain of dependent integer adds, 16 per iteration: one cycle each on every x86-64 and
+// AArch64 core, while the loop's own counter runs beside it. Returns the sum so the chain
+// cannot be dropped.
+uint64_t add_chain(uint64_t iterations) {
+    uint64_t x = 0;
+    for (uint64_t i = 0; i < iterations; ++i) {
+#if defined(__x86_64__)
+        asm volatile(
+            "add $1, %0\n\tadd $1, %0\n\tadd $1, %0\n\tadd $1, %0\n\t"
+            "add $1, %0\n\tadd $1, %0\n\tadd $1, %0\n\tadd $1, %0\n\t"
+            "add $1, %0\n\tadd $1, %0\n\tadd $1, %0\n\tadd $1, %0\n\t"
+            "add $1, %0\n\tadd $1, %0\n\tadd $1, %0\n\tadd $1, %0"
+            : "+r"(x));
+#elif defined(__aarch64__)
+        asm volatile(
+            "add %0, %0, #1\n\tadd %0, %0, #1\n\tadd %0, %0, #1\n\tadd %0, %0, #1\n\t"
+            "add %0, %0, #1\n\tadd %0, %0, #1\n\tadd %0, %0, #1\n\tadd %0, %0, #1\n\t"
+            "add %0, %0, #1\n\tadd %0, %0, #1\n\tadd %0, %0, #1\n\tadd %0, %0, #1\n\t"
+            "add %0, %0, #1\n\tadd %0, %0, #1\n\tadd %0, %0, #1\n\tadd %0, %0, #1"
+            : "+r"(x));
+#endif
+    }
+    return x;
+}
+
+} // namespace
+
+double measured_mhz() {
+#if defined(__x86_64__) || defined(__aarch64__)
+    static const double mhz = [] {
+        // Best of 8 runs of ~4 M cycles: a run the scheduler interrupts only comes out slower.
+        constexpr uint64_t kIterations = 1 << 18, kAdds = 16 * kIterations;
+        double best = 0;
+        for (int run = 0; run < 8; ++run) {
+            const auto t0 = std::chrono::steady_clock::now();
+            const uint64_t sum = add_chain(kIterations);
+            const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+            if (sum == kAdds && s > 0) best = std::max(best, double(kAdds) / s / 1e6);
+        }
+        return best;
+    }();
+    return mhz;
+#else
+    return 0;
+#endif
+}
+
+double clock_mhz() {
+    const double m = measured_mhz();
+    return m > 0 ? m : nominal_mhz();
+}
+
 int count_physical_cores(std::istream& cpuinfo) {
     std::set<std::pair<long, long>> cores;  // (physical id, core id)
     long package = -1, core = -1;
@@ -170,7 +226,7 @@ int peak_cores(int threads) { return std::max(1, std::min(threads, physical_core
 
 double peak_gflops_per_core(Isa isa) {
     const double lanes = isa == Isa::Avx512 ? 16 : isa == Isa::Avx2 ? 8 : isa == Isa::Neon ? 4 : 1;
-    return 2.0 * lanes * 2.0 * nominal_mhz() / 1000.0;
+    return 2.0 * lanes * 2.0 * clock_mhz() / 1000.0;
 }
 
 } // namespace dd::cpu

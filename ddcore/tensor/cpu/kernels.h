@@ -39,10 +39,14 @@ void set_bf16_dot(bool on);       // tests, benchmarks; throws dd::Error for on 
 
 void set_threads(int n);          // n <= 0: all cores
 int threads();
-// The nominal clock (/proc/cpuinfo, MHz; 0 if unknown) and from it the f32 peak of one core on
-// `isa`: 2 FMA pipes x lanes x 2 FLOP per cycle. An estimate: turbo and AVX-512 down-clocking
-// move the real figure.
+// The clock: nominal (/proc/cpuinfo, MHz; 0 if unknown; in a virtual machine often the base
+// clock), measured (a chain of dependent integer adds timed on first use, ~10 ms; 0 where
+// there is no such probe) and the one the peak uses (measured, else nominal). From it the f32
+// peak of one core on `isa`: 2 FMA pipes x lanes x 2 FLOP per cycle. An estimate: wide SIMD
+// may run at a lower clock than the integer chain measures.
 double nominal_mhz();
+double measured_mhz();
+double clock_mhz();
 double peak_gflops_per_core(Isa isa);
 // Cores whose FMA pipes `threads` threads can use: two hyper-threads of one core share its
 // pipes, so a 16-vCPU machine of 8 cores peaks at 8 cores' rate. physical_cores() counts the
