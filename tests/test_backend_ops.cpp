@@ -213,7 +213,7 @@ TEST_CASE("cuda backend: binary ops with broadcasting") {
 
 TEST_CASE("cuda backend: layer_norm") {
     if (!have_device()) return;
-    for (int64_t n : {13, 64, 100, 1024, 1536, 2000}) {  // every register-row width, and the loop
+    for (int64_t n : {13, 64, 100, 200, 400, 1024, 1536, 2000}) {  // every register-row width, and the loop
         Case c;
         Tensor* x = c.input(n, 7, 3, 1, -2, 3);
         Tensor* rows = slice(c.input(n, 9, 2), 1, 1, 8);  // packed rows at a stride

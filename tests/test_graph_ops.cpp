@@ -524,6 +524,10 @@ TEST_CASE("the CPU peak: measured clock, physical cores (hyper-threads share one
               "\ncore id\t\t: " + std::to_string((p / 2) % 2) + "\nflags\t\t: fma\n\n";
     std::istringstream a(ht);
     CHECK(cpu::count_physical_cores(a) == 4);
+    // Only the CPUs the process may run on count: two hyper-threads of one core are one core.
+    std::istringstream siblings(ht), spread(ht);
+    CHECK(cpu::count_physical_cores(siblings, [](long p) { return p == 0 || p == 1; }) == 1);
+    CHECK(cpu::count_physical_cores(spread, [](long p) { return p == 0 || p == 2 || p == 5; }) == 3);
     // No topology fields (some ARM and virtual machines): every processor counts.
     std::istringstream b("processor\t: 0\nBogoMIPS\t: 50\n\nprocessor\t: 1\nBogoMIPS\t: 50\n\nprocessor\t: 2\n");
     CHECK(cpu::count_physical_cores(b) == 3);

@@ -51,4 +51,22 @@ Fusions find_fusions(const std::vector<Tensor*>& order, size_t n_tensors, bool (
     return f;
 }
 
+std::vector<FusedStep> fused_steps(const Tensor* t, const std::vector<Tensor*>& chain) {
+    std::vector<FusedStep> steps;
+    const Tensor* c = t;
+    for (const Tensor* u : chain) {
+        FusedStep s;
+        if (u->op == Op::Unary) {
+            s.op = UnaryOp(u->ip[0]);
+        } else {
+            s.other = binary_partner(u, c);
+            s.kind = BinaryOp(u->ip[0]) == BinaryOp::Add ? FusedStep::Add : FusedStep::Mul;
+            s.period = same_shape(s.other, u) ? 0 : s.other->ne[0];
+        }
+        steps.push_back(s);
+        c = u;
+    }
+    return steps;
+}
+
 } // namespace dd

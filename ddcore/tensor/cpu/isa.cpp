@@ -1,5 +1,8 @@
 // Run-time choice of the SIMD path and the OpenMP thread count.
 #include <omp.h>
+#if defined(__linux__)
+#include <sched.h>
+#endif
 #if defined(DD_ARCH_X86)
 #include <cpuid.h>
 #endif
@@ -10,6 +13,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <fstream>
+#include <functional>
 #include <istream>
 #include <set>
 #include <string>
@@ -138,26 +142,31 @@ double nominal_mhz() {
 
 namespace {
 
-// A chain of dependent integer adds, 16 per iteration: one cycle each on every x86-64 and
-// AArch64 core, while the loop's own counter runs beside it. Returns the sum so the chain
-// cannot be dropped.
-uint64_t add_chain(uint64_t iterations) {
+// A chain of dependent integer adds of a register, 16 per iteration: one cycle each on every
+// x86-64 and AArch64 core, while the loop's own counter runs beside it. A register operand, not
+// an immediate: some cores fold chains of small immediate adds at rename, faster than one a
+// cycle. Returns the sum so the chain cannot be dropped.
+uint64_t add_chain(uint64_t iterations, uint64_t step) {
     uint64_t x = 0;
     for (uint64_t i = 0; i < iterations; ++i) {
 #if defined(__x86_64__)
         asm volatile(
-            "add $1, %0\n\tadd $1, %0\n\tadd $1, %0\n\tadd $1, %0\n\t"
-            "add $1, %0\n\tadd $1, %0\n\tadd $1, %0\n\tadd $1, %0\n\t"
-            "add $1, %0\n\tadd $1, %0\n\tadd $1, %0\n\tadd $1, %0\n\t"
-            "add $1, %0\n\tadd $1, %0\n\tadd $1, %0\n\tadd $1, %0"
-            : "+r"(x));
+            "add %1, %0\n\tadd %1, %0\n\tadd %1, %0\n\tadd %1, %0\n\t"
+            "add %1, %0\n\tadd %1, %0\n\tadd %1, %0\n\tadd %1, %0\n\t"
+            "add %1, %0\n\tadd %1, %0\n\tadd %1, %0\n\tadd %1, %0\n\t"
+            "add %1, %0\n\tadd %1, %0\n\tadd %1, %0\n\tadd %1, %0"
+            : "+r"(x)
+            : "r"(step));
 #elif defined(__aarch64__)
         asm volatile(
-            "add %0, %0, #1\n\tadd %0, %0, #1\n\tadd %0, %0, #1\n\tadd %0, %0, #1\n\t"
-            "add %0, %0, #1\n\tadd %0, %0, #1\n\tadd %0, %0, #1\n\tadd %0, %0, #1\n\t"
-            "add %0, %0, #1\n\tadd %0, %0, #1\n\tadd %0, %0, #1\n\tadd %0, %0, #1\n\t"
-            "add %0, %0, #1\n\tadd %0, %0, #1\n\tadd %0, %0, #1\n\tadd %0, %0, #1"
-            : "+r"(x));
+            "add %0, %0, %1\n\tadd %0, %0, %1\n\tadd %0, %0, %1\n\tadd %0, %0, %1\n\t"
+            "add %0, %0, %1\n\tadd %0, %0, %1\n\tadd %0, %0, %1\n\tadd %0, %0, %1\n\t"
+            "add %0, %0, %1\n\tadd %0, %0, %1\n\tadd %0, %0, %1\n\tadd %0, %0, %1\n\t"
+            "add %0, %0, %1\n\tadd %0, %0, %1\n\tadd %0, %0, %1\n\tadd %0, %0, %1"
+            : "+r"(x)
+            : "r"(step));
+#else
+        x += 16 * step;
 #endif
     }
     return x;
@@ -173,7 +182,7 @@ double measured_mhz() {
         double best = 0;
         for (int run = 0; run < 8; ++run) {
             const auto t0 = std::chrono::steady_clock::now();
-            const uint64_t sum = add_chain(kIterations);
+            const uint64_t sum = add_chain(kIterations, 1);
             const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
             if (sum == kAdds && s > 0) best = std::max(best, double(kAdds) / s / 1e6);
         }
@@ -190,19 +199,22 @@ double clock_mhz() {
     return m > 0 ? m : nominal_mhz();
 }
 
-int count_physical_cores(std::istream& cpuinfo) {
+int count_physical_cores(std::istream& cpuinfo, const std::function<bool(long)>& usable) {
     std::set<std::pair<long, long>> cores;  // (physical id, core id)
-    long package = -1, core = -1;
+    long processor = -1, package = -1, core = -1;
     int processors = 0;
     auto field = [](const std::string& line) { return std::atol(line.substr(line.find(':') + 1).c_str()); };
     auto close_block = [&] {
-        if (core >= 0) cores.insert({package, core});
-        package = core = -1;
+        if (processor >= 0 && (!usable || usable(processor))) {
+            ++processors;
+            if (core >= 0) cores.insert({package, core});
+        }
+        processor = package = core = -1;
     };
     for (std::string line; std::getline(cpuinfo, line);) {
         if (line.rfind("processor", 0) == 0) {
             close_block();
-            ++processors;
+            processor = field(line);
         } else if (line.rfind("physical id", 0) == 0) {
             package = field(line);
         } else if (line.rfind("core id", 0) == 0) {
@@ -215,8 +227,15 @@ int count_physical_cores(std::istream& cpuinfo) {
 
 int physical_cores() {
     static const int n = [] {
+        std::function<bool(long)> usable;  // the CPUs this process may run on
+#if defined(__linux__)
+        cpu_set_t set;
+        CPU_ZERO(&set);
+        if (sched_getaffinity(0, sizeof set, &set) == 0)
+            usable = [set](long p) { return p >= 0 && p < CPU_SETSIZE && CPU_ISSET(int(p), &set); };
+#endif
         std::ifstream f("/proc/cpuinfo");
-        const int c = f ? count_physical_cores(f) : 0;
+        const int c = f ? count_physical_cores(f, usable) : 0;
         return c > 0 ? c : omp_get_num_procs();
     }();
     return n;

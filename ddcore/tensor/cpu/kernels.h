@@ -4,6 +4,7 @@
 // over the thread count set by set_threads().
 #pragma once
 #include <cstdint>
+#include <functional>
 #include <iosfwd>
 
 #include "../dtype.h"
@@ -50,9 +51,10 @@ double clock_mhz();
 double peak_gflops_per_core(Isa isa);
 // Cores whose FMA pipes `threads` threads can use: two hyper-threads of one core share its
 // pipes, so a 16-vCPU machine of 8 cores peaks at 8 cores' rate. physical_cores() counts the
-// distinct (physical id, core id) pairs of /proc/cpuinfo (every processor when it has none);
-// count_physical_cores parses such a text.
-int count_physical_cores(std::istream& cpuinfo);
+// distinct (physical id, core id) pairs of /proc/cpuinfo among the CPUs this process may run
+// on (every usable processor when the text has no core ids); count_physical_cores parses such
+// a text, `usable` (null: all) saying which processor numbers count.
+int count_physical_cores(std::istream& cpuinfo, const std::function<bool(long)>& usable = nullptr);
 int physical_cores();
 int peak_cores(int threads);
 
@@ -79,7 +81,7 @@ struct EpilogueStep {
     int64_t period = 0;  // 0: other has the output's layout
 };
 struct Epilogue {
-    static constexpr int kMaxSteps = 4;
+    static constexpr int kMaxSteps = 4;  // = kMaxFusedSteps (tensor/fusion.h)
     const float* origin = nullptr;  // the output's first element (flat index 0)
     int count = 0;
     EpilogueStep steps[kMaxSteps];

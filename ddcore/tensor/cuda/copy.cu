@@ -26,23 +26,23 @@ __global__ void k_concat_rows(DevT a, DevT b, int dim, int64_t split, DevT y, ui
     const uint32_t warps = gridDim.x * (blockDim.x / 32);
     for (uint32_t r = blockIdx.x * (blockDim.x / 32) + threadIdx.x / 32; r < rows; r += warps) {
         const uint32_t q = r / n1;
-        int64_t c[4] = {0, r - q * n1, q % n2, q / n2};  // constant indices only: stays in registers
+        const int64_t c1 = r - q * n1, c2 = q % n2, c3 = q / n2;
         float* dst = reinterpret_cast<float*>(y.p) + int64_t(r) * n0;
         if (dim == 0) {
-            const char* pa = a.p + c[1] * a.nb[1] + c[2] * a.nb[2] + c[3] * a.nb[3];
-            const char* pb = b.p + c[1] * b.nb[1] + c[2] * b.nb[2] + c[3] * b.nb[3];
+            const char* pa = a.p + c1 * a.nb[1] + c2 * a.nb[2] + c3 * a.nb[3];
+            const char* pb = b.p + c1 * b.nb[1] + c2 * b.nb[2] + c3 * b.nb[3];
             for (int64_t i = lane; i < n0; i += 32)
                 dst[i] = i < split ? *reinterpret_cast<const float*>(pa + i * a.nb[0])
                                    : *reinterpret_cast<const float*>(pb + (i - split) * b.nb[0]);
             continue;
         }
-        const int64_t along = dim == 1 ? c[1] : dim == 2 ? c[2] : c[3];
+        const int64_t along = dim == 1 ? c1 : dim == 2 ? c2 : c3;
         const bool from_a = along < split;
         const int64_t back = from_a ? 0 : split;  // b's coordinate along dim starts at 0
         // Field by field: binding a reference to a or b would take a parameter's address.
-        const char* p = (from_a ? a.p : b.p) + (c[1] - (dim == 1 ? back : 0)) * (from_a ? a.nb[1] : b.nb[1]) +
-                        (c[2] - (dim == 2 ? back : 0)) * (from_a ? a.nb[2] : b.nb[2]) +
-                        (c[3] - (dim == 3 ? back : 0)) * (from_a ? a.nb[3] : b.nb[3]);
+        const char* p = (from_a ? a.p : b.p) + (c1 - (dim == 1 ? back : 0)) * (from_a ? a.nb[1] : b.nb[1]) +
+                        (c2 - (dim == 2 ? back : 0)) * (from_a ? a.nb[2] : b.nb[2]) +
+                        (c3 - (dim == 3 ? back : 0)) * (from_a ? a.nb[3] : b.nb[3]);
         const int64_t nb0 = from_a ? a.nb[0] : b.nb[0];
         for (int64_t i = lane; i < n0; i += 32) dst[i] = *reinterpret_cast<const float*>(p + i * nb0);
     }

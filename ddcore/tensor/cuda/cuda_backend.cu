@@ -370,7 +370,7 @@ void CudaBackend::compute(Graph& g, const ComputeOptions& opt) {
     Impl& m = *impl_;
     DD_CUDA_CHECK(cudaSetDevice(m.device));
     DD_CUDA_CHECK(cudaStreamSynchronize(m.stream));  // a cancelled run may still be queued
-    m.fused = find_fusions(g.schedule(), g.size(), cuda_fusable, cuda_max_fused());
+    m.fused = find_fusions(g.schedule(), g.size(), cuda_fusable, kMaxFusedSteps);
     const MemoryPlan plan = plan_memory(g, m.fused.storage_of);
     arena_bytes_ = plan.arena_bytes;
     naive_bytes_ = plan.naive_bytes;

@@ -13,8 +13,6 @@
 namespace dd::cuda {
 namespace {
 
-constexpr int kMaxSteps = 4;
-
 struct Step {
     int kind;  // a UnaryOp, or kAdd / kMul with `other`
     const float* other;
@@ -23,7 +21,7 @@ struct Step {
 constexpr int kAdd = -1, kMul = -2;
 
 struct Chain {
-    Step step[kMaxSteps];
+    Step step[kMaxFusedSteps];
     int count;
 };
 
@@ -41,7 +39,7 @@ __global__ void k_epilogue(float* y, I rows, I row_len, const float* bias, bool 
             // Unrolled, so every step is read at a constant index: indexing the parameter by a
             // run-time s copied the chain into a 104-byte local-memory frame per thread.
 #pragma unroll
-            for (int s = 0; s < kMaxSteps; ++s) {
+            for (int s = 0; s < kMaxFusedSteps; ++s) {
                 if (s >= ch.count) break;
                 const Step& st = ch.step[s];
                 if (st.kind >= 0) {
@@ -62,20 +60,17 @@ void run_epilogue(Ctx& c, const Tensor* t, const std::vector<Tensor*>* chain, co
                   int64_t n_bias, int64_t row_len) {
     if (!bias && (!chain || chain->empty())) return;
     Chain ch{};
-    const Tensor* prev = t;
-    for (const Tensor* u : chain ? *chain : std::vector<Tensor*>{}) {
-        if (ch.count == kMaxSteps)
-            fail_as(ErrorKind::Internal, "internal error: '%s' has more than %d fused nodes", t->name.c_str(), kMaxSteps);
-        Step& s = ch.step[ch.count++];
-        if (u->op == Op::Unary) {
-            s.kind = u->ip[0];
-        } else {
-            const Tensor* o = binary_partner(u, prev);
-            s.kind = BinaryOp(u->ip[0]) == BinaryOp::Add ? kAdd : kMul;
-            s.other = c.f32(o);
-            s.period = same_shape(o, u) ? 0u : uint32_t(o->ne[0]);
+    if (chain) {
+        const std::vector<FusedStep> steps = fused_steps(t, *chain);
+        if (steps.size() > size_t(kMaxFusedSteps))
+            fail_as(ErrorKind::Internal, "internal error: '%s' has more than %d fused nodes", t->name.c_str(),
+                    kMaxFusedSteps);
+        for (const FusedStep& f : steps) {
+            Step& s = ch.step[ch.count++];
+            s.kind = f.kind == FusedStep::Unary ? int(f.op) : f.kind == FusedStep::Add ? kAdd : kMul;
+            s.other = f.other ? c.f32(f.other) : nullptr;
+            s.period = uint32_t(f.period);
         }
-        prev = u;
     }
     float* y = c.f32(t);
     const int64_t n = t->nelements(), rows = n / row_len;
@@ -90,6 +85,5 @@ void run_epilogue(Ctx& c, const Tensor* t, const std::vector<Tensor*>* chain, co
 }
 
 bool cuda_fusable(const Tensor* t) { return t->op == Op::Linear || t->op == Op::Conv2d; }
-int cuda_max_fused() { return kMaxSteps; }
 
 } // namespace dd::cuda

@@ -2,6 +2,7 @@
 // (frequencies built on the host by the reference's own expression). Products and sums that
 // the reference rounds separately are kept separate here (no FMA contraction).
 #include <cmath>
+#include <type_traits>
 
 #include "ops.cuh"
 
@@ -10,42 +11,11 @@ namespace {
 
 constexpr int kRowsPerBlock = 8;  // warps per block, one row each
 
-// One row's statistics and output: v holds this lane's elements lane, lane + 32, ... (those
-// at or past n are 0 and never read), summed in that order in double like the reference.
-template <int VPL>
-__device__ __forceinline__ void layer_norm_row(const float (&v)[VPL], int n, int lane, const float* w, const float* b,
-                                               float eps, float* d) {
-    double sum = 0;
-#pragma unroll
-    for (int j = 0; j < VPL; ++j)
-        if (lane + 32 * j < n) sum += v[j];
-    for (int off = 16; off; off >>= 1) sum += __shfl_xor_sync(0xffffffffu, sum, off);
-    const double mean = sum / double(n);
-    double var = 0;
-#pragma unroll
-    for (int j = 0; j < VPL; ++j)
-        if (lane + 32 * j < n) {
-            const double dv = double(v[j]) - mean;
-            var += dv * dv;
-        }
-    for (int off = 16; off; off >>= 1) var += __shfl_xor_sync(0xffffffffu, var, off);
-    var /= double(n);
-    const float inv = float(1.0 / sqrt(var + double(eps)));
-    const float mf = float(mean);
-#pragma unroll
-    for (int j = 0; j < VPL; ++j) {
-        const int i = lane + 32 * j;
-        if (i >= n) break;
-        float o = __fmul_rn(__fsub_rn(v[j], mf), inv);
-        if (w) o = __fmul_rn(o, w[i]);
-        if (b) o = __fadd_rn(o, b[i]);
-        d[i] = o;
-    }
-}
-
-// Rows of up to 32·VPL elements: the row is read once, into registers, and every load is in
-// flight before the first sum (the row-at-a-time loop read it three times, each pass waiting on
-// the one before). VPL 0: any length, the row read in each pass.
+// One warp per row; lane l holds (or reads) the row's elements l, l + 32, ..., summed in that
+// order, in double like the reference. VPL > 0: rows of up to 32·VPL values, read once into
+// registers, every load in flight before the first sum (reading the row in each of the three
+// passes, each waiting on the one before, was the old way and is still the VPL = 0 path for
+// rows of any length).
 template <int VPL>
 __global__ void k_layer_norm(DevT x, const float* w, const float* b, float eps, int64_t rows, float* y) {
     const int64_t r = int64_t(blockIdx.x) * kRowsPerBlock + threadIdx.x / 32;
@@ -54,33 +24,43 @@ __global__ void k_layer_norm(DevT x, const float* w, const float* b, float eps, 
     const int64_t i1 = r % x.ne[1], i2 = (r / x.ne[1]) % x.ne[2], i3 = r / (x.ne[1] * x.ne[2]);
     const float* s = reinterpret_cast<const float*>(x.p + i1 * x.nb[1] + i2 * x.nb[2] + i3 * x.nb[3]);
     float* d = y + r * x.ne[0];
+    const int64_t n = x.ne[0];
+    using J = std::conditional_t<(VPL > 0), int, int64_t>;  // 32-bit indices where they fit: fewer registers
+    const J per_lane = VPL > 0 ? J(VPL) : J((n + 31) / 32);
+    float v[VPL > 0 ? VPL : 1];
     if constexpr (VPL > 0) {
-        const int n = int(x.ne[0]);
-        float v[VPL];
 #pragma unroll
         for (int j = 0; j < VPL; ++j) v[j] = lane + 32 * j < n ? s[lane + 32 * j] : 0.0f;
-        layer_norm_row(v, n, lane, w, b, eps, d);
-    } else {
-        const int64_t n = x.ne[0];
-        double sum = 0;
-        for (int64_t i = lane; i < n; i += 32) sum += s[i];
-        for (int off = 16; off; off >>= 1) sum += __shfl_xor_sync(0xffffffffu, sum, off);
-        const double mean = sum / double(n);
-        double var = 0;
-        for (int64_t i = lane; i < n; i += 32) {
-            const double dv = double(s[i]) - mean;
+    }
+    auto at = [&](J j) {
+        if constexpr (VPL > 0) return v[j];
+        else return s[lane + 32 * j];
+    };
+    double sum = 0;
+#pragma unroll
+    for (J j = 0; j < per_lane; ++j)
+        if (lane + 32 * j < n) sum += at(j);
+    for (int off = 16; off; off >>= 1) sum += __shfl_xor_sync(0xffffffffu, sum, off);
+    const double mean = sum / double(n);
+    double var = 0;
+#pragma unroll
+    for (J j = 0; j < per_lane; ++j)
+        if (lane + 32 * j < n) {
+            const double dv = double(at(j)) - mean;
             var += dv * dv;
         }
-        for (int off = 16; off; off >>= 1) var += __shfl_xor_sync(0xffffffffu, var, off);
-        var /= double(n);
-        const float inv = float(1.0 / sqrt(var + double(eps)));
-        const float mf = float(mean);
-        for (int64_t i = lane; i < n; i += 32) {
-            float o = __fmul_rn(__fsub_rn(s[i], mf), inv);
-            if (w) o = __fmul_rn(o, w[i]);
-            if (b) o = __fadd_rn(o, b[i]);
-            d[i] = o;
-        }
+    for (int off = 16; off; off >>= 1) var += __shfl_xor_sync(0xffffffffu, var, off);
+    var /= double(n);
+    const float inv = float(1.0 / sqrt(var + double(eps)));
+    const float mf = float(mean);
+#pragma unroll
+    for (J j = 0; j < per_lane; ++j) {
+        const J i = lane + 32 * j;
+        if (i >= n) break;
+        float o = __fmul_rn(__fsub_rn(at(j), mf), inv);
+        if (w) o = __fmul_rn(o, w[i]);
+        if (b) o = __fadd_rn(o, b[i]);
+        d[i] = o;
     }
 }
 

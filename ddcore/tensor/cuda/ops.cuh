@@ -65,6 +65,5 @@ void convert_rows(cudaStream_t s, const float* x, int64_t ld, int64_t rows, int6
 void run_epilogue(Ctx& c, const Tensor* t, const std::vector<Tensor*>* chain, const float* bias, bool bias_per_row,
                   int64_t n_bias, int64_t row_len);
 bool cuda_fusable(const Tensor* t);  // Linear and Conv2d, any weight type
-int cuda_max_fused();
 
 } // namespace dd::cuda
