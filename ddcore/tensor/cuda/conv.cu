@@ -33,9 +33,9 @@ constexpr int kIm2colLanes = 32, kIm2colWarps = 8;
 // kIm2colRows output rows of one (img, k): the kernel tap and channel come from the block index,
 // each warp takes every 8th of those rows and its lanes run along the row, so no thread divides
 // and reads and writes are coalesced. (One block per row run of at most 128 pixels made a
-// 3x3 256->256 conv at 144x80 over 4 images launch 1.5 M blocks of one element per thread:
-// block scheduling, not memory, bounded it, and the 4 x 6 clip's convolutions ran at 4 % of
-// the tensor cores' peak.) Grid: x = row blocks, y = k - k0, z = img.
+// 3x3 256->256 conv at 144x80 over 4 images launch 1.5 M blocks of one element per thread,
+// and the 4 x 6 clip's convolutions ran at 4 % of the tensor cores' peak: most likely bound by
+// block scheduling, an inference not yet profiled.) Grid: x = row blocks, y = k - k0, z = img.
 template <class T>
 __global__ void __launch_bounds__(kIm2colLanes * kIm2colWarps)
     k_im2col(const float* x, ConvGeom g, int oy0, int rows, int64_t pc, int k0, T* col) {
