@@ -60,6 +60,17 @@ __device__ __forceinline__ void unravel(I i, const int64_t ne[4], int64_t& i0, i
     i3 = int64_t(i / n2);
 }
 
+// Row r (0 <= r < n1 · n2 · n3) of a (n0, n1, n2, n3) shape as its coordinates (i1, i2, i3):
+// the row kernels (one warp per row, lanes along dimension 0) divide once per row, not per
+// element.
+__device__ __forceinline__ void row_coords(uint32_t r, uint32_t n1, uint32_t n2, int64_t& i1, int64_t& i2,
+                                           int64_t& i3) {
+    const uint32_t q = r / n1;
+    i1 = r - q * n1;
+    i2 = q % n2;
+    i3 = q / n2;
+}
+
 // Whether flat indices of n elements fit the 32-bit kernels.
 inline bool fits_u32(int64_t n) { return n < (int64_t(1) << 31); }
 

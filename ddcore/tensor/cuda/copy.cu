@@ -25,8 +25,8 @@ __global__ void k_concat_rows(DevT a, DevT b, int dim, int64_t split, DevT y, ui
     const int64_t n0 = y.ne[0];
     const uint32_t warps = gridDim.x * (blockDim.x / 32);
     for (uint32_t r = blockIdx.x * (blockDim.x / 32) + threadIdx.x / 32; r < rows; r += warps) {
-        const uint32_t q = r / n1;
-        const int64_t c1 = r - q * n1, c2 = q % n2, c3 = q / n2;
+        int64_t c1, c2, c3;
+        row_coords(r, n1, n2, c1, c2, c3);
         float* dst = reinterpret_cast<float*>(y.p) + int64_t(r) * n0;
         if (dim == 0) {
             const char* pa = a.p + c1 * a.nb[1] + c2 * a.nb[2] + c3 * a.nb[3];

@@ -47,18 +47,18 @@ __global__ void k_binary_packed(const float* a, const float* b, float* y, I n, I
     }
 }
 
-struct Shape { int64_t ne[4]; };
-
-// y (h, ...) = silu(x[:h]) · x[h:] along dimension 0.
-template <class I>
-__global__ void k_swiglu(DevT x, Shape out, float* y) {
-    const int64_t h = out.ne[0];
-    const I n = I(out.ne[0] * out.ne[1] * out.ne[2] * out.ne[3]);
-    for (I i = blockIdx.x * I(blockDim.x) + threadIdx.x; i < n; i += I(gridDim.x) * blockDim.x) {
-        int64_t i0, i1, i2, i3;
-        unravel(i, out.ne, i0, i1, i2, i3);
-        const float g = dev_ld(x, i0, i1, i2, i3);
-        y[i] = g * sigmoid(g) * dev_ld(x, i0 + h, i1, i2, i3);
+// y (h, ...) = silu(x[:h]) · x[h:] along dimension 0, one warp per row of y (row_coords).
+__global__ void k_swiglu(DevT x, int64_t h, uint32_t n1, uint32_t n2, uint32_t rows, float* y) {
+    const uint32_t lane = threadIdx.x % 32, warps = gridDim.x * (blockDim.x / 32);
+    for (uint32_t r = blockIdx.x * (blockDim.x / 32) + threadIdx.x / 32; r < rows; r += warps) {
+        int64_t i1, i2, i3;
+        row_coords(r, n1, n2, i1, i2, i3);
+        const char* src = x.p + i1 * x.nb[1] + i2 * x.nb[2] + i3 * x.nb[3];
+        float* dst = y + int64_t(r) * h;
+        for (int64_t i = lane; i < h; i += 32) {
+            const float g = *reinterpret_cast<const float*>(src + i * x.nb[0]);
+            dst[i] = g * sigmoid(g) * *reinterpret_cast<const float*>(src + (i + h) * x.nb[0]);
+        }
     }
 }
 
@@ -104,12 +104,14 @@ void run_binary(Ctx& c, const Tensor* t) {
 }
 
 void run_swiglu(Ctx& c, const Tensor* t) {
-    Shape out;
-    for (int i = 0; i < 4; ++i) out.ne[i] = t->ne[i];
-    if (fits_u32(t->nelements()))
-        k_swiglu<uint32_t><<<grid_of(t->nelements()), 256, 0, c.stream>>>(c.dev(t->src[0]), out, c.f32(t));
-    else
-        k_swiglu<int64_t><<<grid_of(t->nelements()), 256, 0, c.stream>>>(c.dev(t->src[0]), out, c.f32(t));
+    const int64_t rows = t->nrows();
+    if (!fits_u32(rows))
+        fail_as(ErrorKind::Backend, "CUDA swiglu '%s': %lld rows exceed the kernel's 2^31", t->name.c_str(),
+                (long long)rows);
+    constexpr int kBlock = 256, kRowsPerBlock = kBlock / 32;
+    const unsigned grid = std::min<unsigned>(grid_for(rows, kRowsPerBlock), 65536u * 8);
+    k_swiglu<<<grid, kBlock, 0, c.stream>>>(c.dev(t->src[0]), t->ne[0], uint32_t(t->ne[1]), uint32_t(t->ne[2]),
+                                            uint32_t(rows), c.f32(t));
     DD_CUDA_LAUNCHED();
 }
 

@@ -45,38 +45,48 @@ void bicubic_taps(int64_t in, int64_t out, float inv_scale, std::vector<Tap4>& t
 __device__ __forceinline__ float mul(float a, float b) { return __fmul_rn(a, b); }
 __device__ __forceinline__ float add(float a, float b) { return __fadd_rn(a, b); }
 
-// Taps: ow columns then oh rows.
-__global__ void k_bilinear(const float* x, int64_t iw, int64_t ih, int64_t ow, int64_t oh, int64_t planes,
+// Taps: ow columns then oh rows. A block is 32 lanes along output rows x 8 rows; each row
+// (oy, plane) is split once, not each element (three 64-bit divisions per element before).
+constexpr int kLanes = 32, kRows = 8;
+
+__global__ void k_bilinear(const float* x, uint32_t iw, uint32_t ih, uint32_t ow, uint32_t oh, uint32_t rows,
                            const Tap2* taps, float* y) {
-    const int64_t n = ow * oh * planes;
-    for (int64_t i = blockIdx.x * int64_t(blockDim.x) + threadIdx.x; i < n; i += int64_t(gridDim.x) * blockDim.x) {
-        const int64_t ox = i % ow, oy = (i / ow) % oh, p = i / (ow * oh);
-        const Tap2 tx = taps[ox], ty = taps[ow + oy];
-        const float* r0 = x + (p * ih + ty.i0) * iw;
-        const float* r1 = x + (p * ih + ty.i1) * iw;
-        const float wx1 = tx.w1, wx0 = 1.0f - tx.w1, wy1 = ty.w1, wy0 = 1.0f - ty.w1;
-        const float a = add(mul(wx0, r0[tx.i0]), mul(wx1, r0[tx.i1]));
-        const float b = add(mul(wx0, r1[tx.i0]), mul(wx1, r1[tx.i1]));
-        y[i] = add(mul(wy0, a), mul(wy1, b));
+    for (uint32_t row = blockIdx.y * kRows + threadIdx.y; row < rows; row += gridDim.y * kRows) {
+        const uint32_t oy = row % oh, p = row / oh;
+        const Tap2 ty = taps[ow + oy];
+        const float* r0 = x + (int64_t(p) * ih + ty.i0) * iw;
+        const float* r1 = x + (int64_t(p) * ih + ty.i1) * iw;
+        const float wy1 = ty.w1, wy0 = 1.0f - ty.w1;
+        float* out = y + int64_t(row) * ow;
+        for (uint32_t ox = blockIdx.x * kLanes + threadIdx.x; ox < ow; ox += gridDim.x * kLanes) {
+            const Tap2 tx = taps[ox];
+            const float wx1 = tx.w1, wx0 = 1.0f - tx.w1;
+            const float a = add(mul(wx0, r0[tx.i0]), mul(wx1, r0[tx.i1]));
+            const float b = add(mul(wx0, r1[tx.i0]), mul(wx1, r1[tx.i1]));
+            out[ox] = add(mul(wy0, a), mul(wy1, b));
+        }
     }
 }
 
-__global__ void k_bicubic(const float* x, int64_t iw, int64_t ih, int64_t ow, int64_t oh, int64_t planes,
+__global__ void k_bicubic(const float* x, uint32_t iw, uint32_t ih, uint32_t ow, uint32_t oh, uint32_t rows,
                           const Tap4* taps, float* y) {
-    const int64_t n = ow * oh * planes;
-    for (int64_t i = blockIdx.x * int64_t(blockDim.x) + threadIdx.x; i < n; i += int64_t(gridDim.x) * blockDim.x) {
-        const int64_t ox = i % ow, oy = (i / ow) % oh, p = i / (ow * oh);
-        const Tap4 tx = taps[ox], ty = taps[ow + oy];
-        float acc = 0.0f;
-        for (int k = 0; k < 4; ++k) {
-            const float* r = x + (p * ih + ty.i[k]) * iw;
-            float row = mul(r[tx.i[0]], tx.w[0]);
-            row = add(row, mul(r[tx.i[1]], tx.w[1]));
-            row = add(row, mul(r[tx.i[2]], tx.w[2]));
-            row = add(row, mul(r[tx.i[3]], tx.w[3]));
-            acc = k == 0 ? mul(row, ty.w[0]) : add(acc, mul(row, ty.w[k]));
+    for (uint32_t row = blockIdx.y * kRows + threadIdx.y; row < rows; row += gridDim.y * kRows) {
+        const uint32_t oy = row % oh, p = row / oh;
+        const Tap4 ty = taps[ow + oy];
+        float* out = y + int64_t(row) * ow;
+        for (uint32_t ox = blockIdx.x * kLanes + threadIdx.x; ox < ow; ox += gridDim.x * kLanes) {
+            const Tap4 tx = taps[ox];
+            float acc = 0.0f;
+            for (int k = 0; k < 4; ++k) {
+                const float* r = x + (int64_t(p) * ih + ty.i[k]) * iw;
+                float v = mul(r[tx.i[0]], tx.w[0]);
+                v = add(v, mul(r[tx.i[1]], tx.w[1]));
+                v = add(v, mul(r[tx.i[2]], tx.w[2]));
+                v = add(v, mul(r[tx.i[3]], tx.w[3]));
+                acc = k == 0 ? mul(v, ty.w[0]) : add(acc, mul(v, ty.w[k]));
+            }
+            out[ox] = acc;
         }
-        y[i] = acc;
     }
 }
 
@@ -101,14 +111,21 @@ size_t prepare_resize(const Tensor* t, std::vector<unsigned char>& blob) {
 
 void run_resize(Ctx& c, const Tensor* t) {
     const Tensor* x = t->src[0];  // packed (W, H, C, N)
-    const int64_t planes = t->ne[2] * t->ne[3];
-    const unsigned grid = std::min<unsigned>(grid_for(t->nelements(), 256), 65536u * 8);
+    const int64_t rows = t->ne[1] * t->ne[2] * t->ne[3];
+    if (!fits_u32(rows) || !fits_u32(t->ne[0]) || !fits_u32(x->ne[0]) || !fits_u32(x->ne[1]))
+        fail_as(ErrorKind::Backend, "CUDA resize '%s': %s exceeds the kernel's 32-bit rows and columns",
+                t->name.c_str(), t->shape_str().c_str());
+    const dim3 block(kLanes, kRows);
+    const dim3 grid(unsigned(std::min<int64_t>((t->ne[0] + kLanes - 1) / kLanes, 64)),
+                    unsigned(std::min<int64_t>((rows + kRows - 1) / kRows, 65535)));
     if (ResizeMode(t->ip[0]) == ResizeMode::BicubicScale)
-        k_bicubic<<<grid, 256, 0, c.stream>>>(c.f32(x), x->ne[0], x->ne[1], t->ne[0], t->ne[1], planes,
-                                              static_cast<const Tap4*>(c.table(t)), c.f32(t));
+        k_bicubic<<<grid, block, 0, c.stream>>>(c.f32(x), uint32_t(x->ne[0]), uint32_t(x->ne[1]), uint32_t(t->ne[0]),
+                                                uint32_t(t->ne[1]), uint32_t(rows),
+                                                static_cast<const Tap4*>(c.table(t)), c.f32(t));
     else
-        k_bilinear<<<grid, 256, 0, c.stream>>>(c.f32(x), x->ne[0], x->ne[1], t->ne[0], t->ne[1], planes,
-                                               static_cast<const Tap2*>(c.table(t)), c.f32(t));
+        k_bilinear<<<grid, block, 0, c.stream>>>(c.f32(x), uint32_t(x->ne[0]), uint32_t(x->ne[1]), uint32_t(t->ne[0]),
+                                                 uint32_t(t->ne[1]), uint32_t(rows),
+                                                 static_cast<const Tap2*>(c.table(t)), c.f32(t));
     DD_CUDA_LAUNCHED();
 }
 
