@@ -79,6 +79,18 @@ inline unsigned grid_for(int64_t n, int block) {
     return unsigned(g < 1 ? 1 : (g > 0x7fffffff ? 0x7fffffff : g));
 }
 
+// Launch of a warp-per-row kernel over node t's rows (t->nrows()): blocks of kRowBlock threads
+// (8 rows), at most 2^19 blocks (the kernels loop over the rest). Row indices are 32-bit.
+constexpr int kRowBlock = 256;
+inline unsigned row_grid(const Tensor* t, const char* op) {
+    const int64_t rows = t->nrows();
+    if (!fits_u32(rows))
+        fail_as(ErrorKind::Backend, "CUDA %s '%s': %lld rows exceed the kernel's 2^31", op, t->name.c_str(),
+                (long long)rows);
+    const unsigned g = grid_for(rows, kRowBlock / 32);
+    return g < 65536u * 8 ? g : 65536u * 8;
+}
+
 // Device memory from the stream-ordered pool, freed (back to the pool) in stream order, so a
 // buffer may be dropped while kernels that use it are still queued.
 class Scratch {

@@ -63,14 +63,8 @@ void run_cont(Ctx& c, const Tensor* t) { copy_strided(c.stream, c.dev(t->src[0])
 
 void run_concat(Ctx& c, const Tensor* t) {
     const int dim = int(t->ip[0]);
-    const int64_t rows = t->nrows();
-    if (!fits_u32(rows))
-        fail_as(ErrorKind::Backend, "CUDA concat '%s': %lld rows exceed the kernel's 2^31", t->name.c_str(),
-                (long long)rows);
-    constexpr int kBlock = 256, kRowsPerBlock = kBlock / 32;
-    const unsigned grid = std::min<unsigned>(grid_for(rows, kRowsPerBlock), 65536u * 8);
-    k_concat_rows<<<grid, kBlock, 0, c.stream>>>(c.dev(t->src[0]), c.dev(t->src[1]), dim, t->src[0]->ne[dim], c.dev(t),
-                                                 uint32_t(rows));
+    k_concat_rows<<<row_grid(t, "concat"), kRowBlock, 0, c.stream>>>(c.dev(t->src[0]), c.dev(t->src[1]), dim,
+                                                                     t->src[0]->ne[dim], c.dev(t), uint32_t(t->nrows()));
     DD_CUDA_LAUNCHED();
 }
 

@@ -104,14 +104,8 @@ void run_binary(Ctx& c, const Tensor* t) {
 }
 
 void run_swiglu(Ctx& c, const Tensor* t) {
-    const int64_t rows = t->nrows();
-    if (!fits_u32(rows))
-        fail_as(ErrorKind::Backend, "CUDA swiglu '%s': %lld rows exceed the kernel's 2^31", t->name.c_str(),
-                (long long)rows);
-    constexpr int kBlock = 256, kRowsPerBlock = kBlock / 32;
-    const unsigned grid = std::min<unsigned>(grid_for(rows, kRowsPerBlock), 65536u * 8);
-    k_swiglu<<<grid, kBlock, 0, c.stream>>>(c.dev(t->src[0]), t->ne[0], uint32_t(t->ne[1]), uint32_t(t->ne[2]),
-                                            uint32_t(rows), c.f32(t));
+    k_swiglu<<<row_grid(t, "swiglu"), kRowBlock, 0, c.stream>>>(c.dev(t->src[0]), t->ne[0], uint32_t(t->ne[1]),
+                                                                uint32_t(t->ne[2]), uint32_t(t->nrows()), c.f32(t));
     DD_CUDA_LAUNCHED();
 }
 
