@@ -157,7 +157,7 @@ void run_conv2d(Ctx& c, const Tensor* t, const std::vector<Tensor*>* chain) {
                      out + n * cout * g.P + oy0 * g.ow, int(g.P), 0, 1);
             }
     }
-    run_epilogue(c, t, chain, b ? c.f32(b) : nullptr, true, cout, g.P);
+    run_epilogue(c, t, chain, b ? c.f32(b) : nullptr, cout, g.P);
 }
 
 void run_conv_transpose2d(Ctx& c, const Tensor* t) {

@@ -25,11 +25,12 @@ struct Chain {
     int count;
 };
 
-// bias: per column (bias_per_row false: bias[j] for column j) or per row (bias[row % n_bias]).
+// bias: per row (bias[r % bias_rows]) when bias_rows > 0, else per column (bias[j]).
 template <class I>
-__global__ void k_epilogue(float* y, I rows, I row_len, const float* bias, bool bias_per_row, I n_bias, Chain ch) {
+__global__ void k_epilogue(float* y, I rows, I row_len, const float* bias, I bias_rows, Chain ch) {
+    const bool bias_per_row = bias_rows > 0;
     for (I r = blockIdx.y; r < rows; r += gridDim.y) {
-        const float rb = bias && bias_per_row ? bias[r % n_bias] : 0.0f;
+        const float rb = bias && bias_per_row ? bias[r % bias_rows] : 0.0f;
         for (I j = blockIdx.x * I(blockDim.x) + threadIdx.x; j < row_len; j += I(gridDim.x) * blockDim.x) {
             const I i = r * row_len + j;
             float v = y[i];
@@ -56,8 +57,8 @@ __global__ void k_epilogue(float* y, I rows, I row_len, const float* bias, bool 
 
 } // namespace
 
-void run_epilogue(Ctx& c, const Tensor* t, const std::vector<Tensor*>* chain, const float* bias, bool bias_per_row,
-                  int64_t n_bias, int64_t row_len) {
+void run_epilogue(Ctx& c, const Tensor* t, const std::vector<Tensor*>* chain, const float* bias, int64_t bias_rows,
+                  int64_t row_len) {
     if (!bias && (!chain || chain->empty())) return;
     Chain ch{};
     if (chain) {
@@ -76,11 +77,11 @@ void run_epilogue(Ctx& c, const Tensor* t, const std::vector<Tensor*>* chain, co
     const int64_t n = t->nelements(), rows = n / row_len;
     const dim3 grid(unsigned(std::min<int64_t>((row_len + 255) / 256, 1024)), unsigned(std::min<int64_t>(rows, 65535)));
     if (fits_u32(n))
-        k_epilogue<uint32_t><<<grid, 256, 0, c.stream>>>(y, uint32_t(rows), uint32_t(row_len), bias, bias_per_row,
-                                                         uint32_t(n_bias), ch);
+        k_epilogue<uint32_t><<<grid, 256, 0, c.stream>>>(y, uint32_t(rows), uint32_t(row_len), bias,
+                                                         uint32_t(bias_rows), ch);
     else
-        k_epilogue<uint64_t><<<grid, 256, 0, c.stream>>>(y, uint64_t(rows), uint64_t(row_len), bias, bias_per_row,
-                                                         uint64_t(n_bias), ch);
+        k_epilogue<uint64_t><<<grid, 256, 0, c.stream>>>(y, uint64_t(rows), uint64_t(row_len), bias,
+                                                         uint64_t(bias_rows), ch);
     DD_CUDA_LAUNCHED();
 }
 

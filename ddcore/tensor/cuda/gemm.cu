@@ -129,11 +129,11 @@ void run_linear(Ctx& c, const Tensor* t, const std::vector<Tensor*>* chain) {
     }
     // 16-bit operands: cuBLASLt adds the bias in the GEMM's epilogue (one pass over y saved).
     if (b && g != GemmType::F32 && c.lt && gemm_bias_lt(c, g, int(N), int(M), int(K), W, X, y, c.f32(b))) {
-        run_epilogue(c, t, chain, nullptr, false, 0, N);
+        run_epilogue(c, t, chain, nullptr, 0, N);
         return;
     }
     gemm(c, g, true, false, int(N), int(M), int(K), W, int(K), 0, X, int(ldx), 0, y, int(N), 0, 1);
-    run_epilogue(c, t, chain, b ? c.f32(b) : nullptr, false, N, N);
+    run_epilogue(c, t, chain, b ? c.f32(b) : nullptr, 0, N);
 }
 
 } // namespace dd::cuda

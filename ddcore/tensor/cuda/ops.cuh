@@ -60,10 +60,10 @@ const void* weight_operand(Ctx& c, const Tensor* w, int64_t rows, int64_t k, Gem
 void convert_rows(cudaStream_t s, const float* x, int64_t ld, int64_t rows, int64_t k, GemmType g, void* dst);
 // ---- GEMM epilogues (epilogue.cu) ---------------------------------------------------------
 // In one pass over GEMM node t's F32 output, seen as rows of row_len values: + bias (null: none;
-// per column j, or with bias_per_row per row r, bias[r % n_bias]), then the nodes of `chain`
-// (null or empty: none), fused into t by find_fusions with cuda_fusable.
-void run_epilogue(Ctx& c, const Tensor* t, const std::vector<Tensor*>* chain, const float* bias, bool bias_per_row,
-                  int64_t n_bias, int64_t row_len);
+// with bias_rows > 0 per row r, bias[r % bias_rows], else per column j, bias[j]), then the
+// nodes of `chain` (null or empty: none), fused into t by find_fusions with cuda_fusable.
+void run_epilogue(Ctx& c, const Tensor* t, const std::vector<Tensor*>* chain, const float* bias, int64_t bias_rows,
+                  int64_t row_len);
 bool cuda_fusable(const Tensor* t);  // Linear and Conv2d, any weight type
 
 } // namespace dd::cuda
